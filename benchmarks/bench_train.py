@@ -42,6 +42,11 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--readable-rows", type=int, default=50)
     ap.add_argument("--readable-evaluations", type=int, default=20)
     ap.add_argument("--bounds", default="protocols/mtu_bounds.toml")
+    ap.add_argument(
+        "--start",
+        default="protocols/mtu_start.toml",
+        help="where the annealing starts: a start file, an M model, 'default' or 'random'",
+    )
     ap.add_argument("--out", help="also write the trained model JSON here")
     args = ap.parse_args(argv)
 
@@ -58,17 +63,24 @@ def main(argv: list[str]) -> int:
         train_m,
     )
     from server.training._anneal import preset
+    from server.training._start import read_start
 
     t0 = time.perf_counter()
     folder = _dataset(args.dataset)
     ds = load_dataset(folder)
     print(f"dataset {folder}: loaded in {time.perf_counter() - t0:.1f} s, sha256 {ds.sha256[:12]}")
     bounds = load_bounds(args.bounds)
+    update: dict[str, object] = {"max_evaluations": args.evaluations}
+    kind = args.start if args.start in ("default", "random") else "file"
+    if kind != "file":
+        update["start"] = kind
     settings = MSettings(
-        anneal=preset(args.preset).model_copy(update={"max_evaluations": args.evaluations}),
+        anneal=preset(args.preset).model_copy(update=update),
         threads=args.threads,
         restarts=args.restarts,
+        start=read_start(args.start) if kind == "file" else None,
     )
+    print(f"start: {args.start}")
     model = build_m_model(settings.base)
     space = parameter_space(bounds, settings.base)
     rows = m_rows(ds, "train")
@@ -132,6 +144,14 @@ def main(argv: list[str]) -> int:
         f"training: {n_eval} evaluations in {wall:.1f} s wall ({cpu:.1f} s CPU): "
         f"{n_eval / wall:.1f} evaluations/s; best cost {doc['history']['best_cost']:.4f} rad, "
         f"validation RMSE q_f {ev['validation']['rmse_q_f_rad']:.4f} rad"
+    )
+    best = doc["history"]["costs"]
+    marks = [k for k in (250, 500, 1000, 2000, 3000) if k < len(best)]
+    print(
+        "best training cost by evaluations: "
+        + ", ".join(f"{k}: {min(best[:k]):.4f}" for k in marks)
+        + f", {len(best)}: {min(best):.4f} rad (the annealing schedule does not depend on "
+        "the budget: a run with a smaller budget stops at these)"
     )
     ns = wall / (n_eval * steps) * 1e9
     print(

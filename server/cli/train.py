@@ -14,6 +14,9 @@ import argparse
 import sys
 from pathlib import Path
 
+# The start point shipped with the project (docs/training.md §4, "Start point").
+DEFAULT_START = Path(__file__).resolve().parents[2] / "protocols" / "mtu_start.toml"
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -39,6 +42,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=Path,
         default=Path("protocols/mtu_bounds.toml"),
         help="M: MTU parameter bounds (TOML)",
+    )
+    p.add_argument(
+        "--start",
+        default=None,
+        help="M: where the annealing starts: a start file (TOML) or M model file (JSON), "
+        "'default' (the model's default MTU parameters) or 'random' "
+        "(default: the project's protocols/mtu_start.toml)",
+    )
+    p.add_argument(
+        "--out-start",
+        type=Path,
+        default=None,
+        help="M: also write the trained parameters as a start file (TOML) for later trainings",
     )
     p.add_argument("--threads", type=int, default=2, help="M: threads for the cost")
     p.add_argument(
@@ -73,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
         write_model,
     )
     from server.training._anneal import preset
+    from server.training._start import read_start
 
     if args.evaluations < 1:
         raise ValueError(f"--evaluations: must be >= 1, got {args.evaluations}")
@@ -82,11 +99,23 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--restarts: must be in 1..{args.evaluations // 2}, got {args.restarts}")
     bounds = load_bounds(args.bounds) if args.method == "M" else None
     if args.method == "M":
-        anneal = preset(args.preset).model_copy(
-            update={"seed": args.seed, "max_evaluations": args.evaluations}
-        )
+        update = {"seed": args.seed, "max_evaluations": args.evaluations}
+        if args.start is None:
+            args.start = str(DEFAULT_START)
+        start = None
+        if args.start in ("default", "random"):
+            update["start"] = args.start
+        elif not Path(args.start).is_file():
+            raise FileNotFoundError(f"--start: no such file: {args.start}")
+        else:
+            start = read_start(args.start)
+        anneal = preset(args.preset).model_copy(update=update)
         m_settings = MSettings(
-            signal=args.signal, anneal=anneal, threads=args.threads, restarts=args.restarts
+            signal=args.signal,
+            anneal=anneal,
+            threads=args.threads,
+            restarts=args.restarts,
+            start=start,
         )
     else:
         b_settings = BSettings(
@@ -121,4 +150,14 @@ def run(args: argparse.Namespace) -> int:
     )
     write_model(doc, args.out)
     print(f"model: {args.out}")
+    if args.method == "M" and args.out_start is not None:
+        from server.training import start_from_model, start_toml
+
+        source = (
+            f"impedance-lab train --method M --seed {args.seed} --evaluations "
+            f"{args.evaluations} --start {args.start} on dataset {ds.sha256[:12]} "
+            f"(validation RMSE of q_f {va['rmse_q_f_rad']:.4f} rad)"
+        )
+        args.out_start.write_text(start_toml(start_from_model(doc, source)), encoding="utf-8")
+        print(f"start file: {args.out_start}")
     return 0

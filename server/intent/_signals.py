@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 class StepSignals:
     """Signals after one step. Angles [rad], velocities [rad/s], torques [N·m],
     K [N·m/rad], D [N·m·s/rad]. ``activations``: (2,) for M (extensor, flexor),
-    empty for B. ``mtu``: per-MTU element forces for M (see ``MSignals``), else None.
+    empty for B.
     """
 
     q_r_rad: float

@@ -38,6 +38,7 @@ from ._setup import (
     Target,
     TaskTiming,
 )
+from ._start import MtuStart, load_start
 from ._training import Training, TrainingB, TrainingM
 
 __all__ = [
@@ -56,6 +57,7 @@ __all__ = [
     "Method",
     "MtuBounds",
     "MtuConstraints",
+    "MtuStart",
     "ParameterBound",
     "Protocol",
     "ProtocolError",
@@ -72,5 +74,6 @@ __all__ = [
     "load_bounds",
     "load_protocol",
     "load_questionnaire",
+    "load_start",
     "validate_answers",
 ]

@@ -6,7 +6,7 @@ One entry per model parameter of the Haeufle-2014 MTU. An entry is either free
 ``relative_to`` names another parameter or ``l_MTU0`` (l_MTU at q = 0). Without
 it they bound the model parameter itself (several model parameters, e.g.
 ``F_pee`` and ``L_pee0``, are already dimensionless ratios in the model).
-The training code maps the free entries to its 17 values per MTU.
+The training code maps the free entries to its 18 values per MTU (36 for the pair).
 """
 
 from __future__ import annotations
@@ -129,7 +129,7 @@ class MtuBounds(StrictModel):
 
     @property
     def free_names(self) -> tuple[str, ...]:
-        """Names of the optimised parameters, in MTU_PARAMETER_NAMES order (17 for Table 1)."""
+        """Names of the optimised parameters, in MTU_PARAMETER_NAMES order (18 for Table 1)."""
         return tuple(n for n in MTU_PARAMETER_NAMES if self.parameters[n].is_free)
 
     def lower_upper(self) -> tuple[tuple[float, ...], tuple[float, ...]]:

@@ -30,6 +30,7 @@ from ._setup import (
     Target,
     TaskTiming,
 )
+from ._start import load_start
 from ._training import Training
 
 
@@ -154,6 +155,8 @@ def load_protocol(path: str | Path) -> Protocol:
     m = raw.get("training", {}).get("m") if isinstance(raw.get("training"), dict) else None
     if isinstance(m, dict) and "bounds" in m:
         m["bounds"] = _load_ref(path, base, "training.m.bounds", m["bounds"], load_bounds)
+    if isinstance(m, dict) and "start" in m:
+        m["start"] = _load_ref(path, base, "training.m.start", m["start"], load_start)
     return validate_file(Protocol, raw, path)
 
 

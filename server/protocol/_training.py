@@ -9,6 +9,7 @@ from pydantic import Field
 from ._base import StrictModel
 from ._bounds import MtuBounds
 from ._setup import Seed
+from ._start import MtuStart
 
 
 class TrainingM(StrictModel):
@@ -24,6 +25,8 @@ class TrainingM(StrictModel):
     the paper's choice; "q_r" is the ablation of its supplementary material.
     ``bounds`` is a path (relative to the protocol file) in TOML; the loader
     replaces it with the file's content, so a stored protocol is self-contained.
+    ``start`` (optional, the same way): the MTU parameters the annealing starts from
+    (``MtuStart``); without it, the model's default parameters.
     """
 
     anneal_preset: Literal["default", "paper"] = "default"
@@ -34,6 +37,7 @@ class TrainingM(StrictModel):
     seed: Seed = 0
     cost_signal: Literal["q_f", "q_r"] = "q_f"
     bounds: MtuBounds
+    start: MtuStart | None = None
 
 
 class TrainingB(StrictModel):

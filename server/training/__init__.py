@@ -36,6 +36,7 @@ from ._progress import Progress, ProgressFn, TextProgressBar
 from ._protocol_settings import training_settings
 from ._space import F_ECCENTRIC_MIN, ParameterSpace, parameter_space
 from ._split import Split, split_trials
+from ._start import read_start, start_coordinates, start_from_model, start_toml
 from ._train_b import BSettings, export_mlp, fit_mlp, lagged, train_b
 from ._train_m import MSettings, PenaltySettings, m_rows, train_m
 from ._trainer import SessionTrainer
@@ -87,7 +88,11 @@ __all__ = [
     "predict_b",
     "predict_m",
     "read_model",
+    "read_start",
     "split_trials",
+    "start_coordinates",
+    "start_from_model",
+    "start_toml",
     "summarize",
     "train_b",
     "train_m",

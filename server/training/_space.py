@@ -79,8 +79,8 @@ class ParameterSpace:
                     p[i, _IDX[name]] = ratio * ref  # type: ignore[operator]
         return p
 
-    def from_p(self, p: np.ndarray) -> np.ndarray:
-        """Unit-box coordinates of a (2, 19) array, clipped into the box."""
+    def from_p(self, p: np.ndarray, *, clip: bool = True) -> np.ndarray:
+        """Unit-box coordinates of a (2, 19) array, clipped into the box unless not ``clip``."""
         params = self.bounds.parameters
         v = np.empty((2, len(self.free_names)))
         for i in range(2):
@@ -95,7 +95,7 @@ class ParameterSpace:
                 v[i, j] = val
         width = self.upper - self.lower
         x = np.where(width > 0, (v.ravel() - self.lower) / np.where(width > 0, width, 1.0), 0.0)
-        return np.clip(x, 0.0, 1.0)
+        return np.clip(x, 0.0, 1.0) if clip else x
 
     def config(self, x: np.ndarray, base: MConfig) -> MConfig:
         """``base`` with both MTUs replaced by the parameters at x (validated)."""

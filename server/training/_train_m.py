@@ -12,11 +12,11 @@ import time
 from collections.abc import Callable
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from server.features import default_channels
 from server.intent import MConfig, build_m_model
-from server.protocol import MtuBounds
+from server.protocol import MtuBounds, MtuStart
 
 from ._anneal import TUNED, AnnealSettings
 from ._chains import anneal_chains, chain_budgets
@@ -25,6 +25,7 @@ from ._dataset import TrainingDataset, TrialRows
 from ._model_file import FORMAT_VERSION, versions
 from ._progress import ProgressFn
 from ._space import parameter_space
+from ._start import start_coordinates
 
 
 class PenaltySettings(BaseModel):
@@ -39,7 +40,11 @@ class PenaltySettings(BaseModel):
 
 
 class MSettings(BaseModel):
-    """Everything a training of M uses besides the dataset and the bounds."""
+    """Everything a training of M uses besides the dataset and the bounds.
+
+    ``start``: the MTU parameters the annealing starts from (``_start``); None: the
+    model's defaults, or a random point with ``anneal.start = "random"``.
+    """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
@@ -49,6 +54,13 @@ class MSettings(BaseModel):
     threads: Annotated[int, Field(ge=1, le=64)] = 2
     restarts: Annotated[int, Field(ge=1, le=64)] = 1
     base: MConfig = MConfig()
+    start: MtuStart | None = None
+
+    @model_validator(mode="after")
+    def _one_start(self) -> MSettings:
+        if self.start is not None and self.anneal.start == "random":
+            raise ValueError("start: a start point and anneal.start = 'random' exclude each other")
+        return self
 
 
 def m_rows(dataset: TrainingDataset, which: str) -> TrialRows:
@@ -108,14 +120,15 @@ def train_m(
     t0 = clock()
     space = parameter_space(bounds, s.base)
     model = build_m_model(s.base)
-    x0 = space.from_p(model.p)
+    x0 = space.from_p(model.p)  # the reference point of the width constraint's check
+    x_start = x0 if s.start is None else start_coordinates(s.start, space, s.base)
     pen = Penalties(**s.penalties.model_dump())
     kw = {"signal": s.signal, "constraints": bounds.constraints, "penalties": pen, "x_ref": x0}
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
     with MObjective(model, m_rows(dataset, "train"), space, threads=threads, **kw) as obj:  # type: ignore[arg-type]
         out = anneal_chains(
-            obj, space.n, s.anneal, s.restarts, x0=x0, progress=progress, clock=clock
+            obj, space.n, s.anneal, s.restarts, x0=x_start, progress=progress, clock=clock
         )
         if out.cancelled:
             from ._errors import TrainingCancelled
@@ -153,7 +166,7 @@ def train_m(
                 else "training trials in 2 fixed groups evaluated in threads (the kernel "
                 "releases the GIL), summed in a fixed order"
             ),
-            "start": "default_mtu_params" if s.anneal.start == "default" else "random",
+            "start": _start_record(s),
         },
         "history": {
             "best_cost": out.cost,
@@ -174,3 +187,11 @@ def train_m(
     }
     doc["wall_time_s"] = clock() - t0
     return doc
+
+
+def _start_record(s: MSettings) -> dict[str, Any]:
+    if s.start is not None:
+        return {"kind": "file", **s.start.model_dump(mode="json")}
+    if s.anneal.start == "random":
+        return {"kind": "random"}
+    return {"kind": "default", "source": "server.intent.default_mtu_params for both MTUs"}

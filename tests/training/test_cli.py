@@ -128,3 +128,34 @@ def test_evaluate_rejects_a_bad_model_file(tiny_dataset: Path, tmp_path: Path, c
     f.write_text("{not json")
     assert main(["evaluate", "--model", str(f), "--dataset", str(tiny_dataset)]) == 2
     assert "not a JSON model file" in capsys.readouterr().err
+
+
+def test_train_start_options_and_writing_a_start_file(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    """--out-start writes the trained parameters as a start file; --start takes it (or a
+    model file, 'default', 'random'); a missing start file is refused before training."""
+    base = ["train", "--dataset", str(tiny_dataset), "--bounds", str(BOUNDS), "--method", "M",
+            "--evaluations", "8", "--quiet"]  # fmt: skip
+    m1, s1 = tmp_path / "m1.json", tmp_path / "s1.toml"
+    assert main([*base, "--start", "default", "--out", str(m1), "--out-start", str(s1)]) == 0
+    assert "start file:" in capsys.readouterr().out
+    doc1 = json.loads(m1.read_text())
+    assert doc1["optimiser"]["start"]["kind"] == "default"
+    m2 = tmp_path / "m2.json"
+    assert main([*base, "--start", str(s1), "--out", str(m2)]) == 0
+    doc2 = json.loads(m2.read_text())
+    st = doc2["optimiser"]["start"]
+    assert st["kind"] == "file" and st["dataset_sha256"] == doc1["dataset"]["sha256"]
+    assert st["extensor"] == {k: doc1["config"]["extensor"][k] for k in st["extensor"]}
+    # it starts where the first training ended: its first evaluation is that best cost
+    assert doc2["history"]["costs"][0] == pytest.approx(doc1["history"]["best_cost"], rel=1e-12)
+    m3 = tmp_path / "m3.json"
+    assert main([*base, "--start", str(m1), "--out", str(m3)]) == 0  # a model file
+    assert json.loads(m3.read_text())["history"]["costs"][0] == doc2["history"]["costs"][0]
+    assert main([*base, "--start", "random", "--out", str(tmp_path / "r.json")]) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["optimiser"]["start"]["kind"] == "random"
+    capsys.readouterr()
+    assert main([*base, "--start", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "x")]) == 2
+    assert "--start: no such file" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
