@@ -1,4 +1,5 @@
-"""``impedance-lab dataset synth --out DIR --seed N [--profile able|amputee] [--protocol P]``.
+"""``impedance-lab dataset synth --out DIR --seed N [--profile able|amputee] [--protocol P]
+[--fe-repetitions N] [--urd-repetitions N]``.
 
 Writes a synthetic training dataset (a session folder, stored exactly like a
 recorded acquisition block) performed by a seeded virtual participant, and
@@ -10,6 +11,10 @@ from __future__ import annotations
 import argparse
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from server.protocol import Protocol
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +31,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--protocol", type=Path, default=Path("protocols/paper.toml"), help="protocol TOML file"
     )
+    for axis, what in (("fe", "flexion-extension"), ("urd", "ulnar-radial deviation")):
+        s.add_argument(
+            f"--{axis}-repetitions",
+            type=int,
+            default=None,
+            metavar="N",
+            help=f"{what} repetitions (default: the protocol's; the paper's amputee "
+            "performed no ulnar-radial ones: --urd-repetitions 0)",
+        )
     s.set_defaults(func=run_synth)
     p.set_defaults(func=lambda args: _usage(p))
 
@@ -46,8 +60,9 @@ def run_synth(args: argparse.Namespace) -> int:
         )
     if not args.protocol.is_file():
         raise FileNotFoundError(f"--protocol: no such file: {args.protocol}")
+    protocol = _with_repetitions(args.protocol, args.fe_repetitions, args.urd_repetitions)
     t0 = time.perf_counter()
-    s = synthesize_dataset(args.out, args.seed, args.profile, args.protocol)
+    s = synthesize_dataset(args.out, args.seed, args.profile, protocol)
     elapsed = time.perf_counter() - t0
     print(f"dataset: {s.folder} (virtual participant: profile {s.profile}, seed {s.seed})")
     print(f"  repetitions: {s.n_fe} flexion-extension + {s.n_urd} ulnar-radial deviation")
@@ -64,3 +79,23 @@ def run_synth(args: argparse.Namespace) -> int:
         print(f"  EMG RMS during {level:8s} repetitions: ch4 {ch4:5.1f}, ch8 {ch8:5.1f} counts")
     print(f"  written in {elapsed:.1f} s")
     return 0
+
+
+def _with_repetitions(path: Path, fe: int | None, urd: int | None) -> Protocol:
+    """The protocol at ``path`` with the acquisition's repetition counts overridden."""
+    from server.protocol import Protocol, load_protocol
+
+    protocol = load_protocol(path)
+    update = {k: v for k, v in (("fe_repetitions", fe), ("urd_repetitions", urd)) if v is not None}
+    if not update:
+        return protocol
+    doc = protocol.resolved()
+    doc["acquisition"] = {**doc["acquisition"], **update}
+    try:
+        protocol = Protocol.model_validate(doc)
+    except ValueError as exc:
+        names = ", ".join(f"--{k.replace('_', '-')}" for k in update)
+        raise ValueError(f"{names}: {exc}") from None
+    if protocol.acquisition.fe_repetitions + protocol.acquisition.urd_repetitions == 0:
+        raise ValueError("--fe-repetitions, --urd-repetitions: at least one repetition needed")
+    return protocol

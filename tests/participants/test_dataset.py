@@ -277,6 +277,32 @@ def test_cli_synth_writes_and_summarises(
     assert main(["dataset", "synth", "--out", str(tmp_path / "y"), "--seed", "-3"]) == 2
 
 
+def test_cli_synth_overrides_the_repetitions_as_for_the_papers_amputee(
+    tmp_path: Path, short_protocol_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """--urd-repetitions 0 is the paper's amputee acquisition (flexion-extension only);
+    the loader then sees flexion-extension trials only. Bad counts name the option."""
+    import warnings
+
+    from server.training import load_dataset
+
+    out = tmp_path / "fe"
+    base = ["dataset", "synth", "--seed", "2", "--profile", "amputee", "--protocol",
+            str(short_protocol_file)]  # fmt: skip
+    assert main([*base, "--out", str(out), "--urd-repetitions", "0"]) == 0
+    assert "2 flexion-extension + 0 ulnar-radial deviation" in capsys.readouterr().out
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the 20-500 Hz band clamped below Nyquist
+        ds = load_dataset(out)
+    assert [t.axis for t in ds.trials] == ["fe", "fe"]
+    assert main([*base, "--out", str(tmp_path / "a"), "--urd-repetitions", "-1"]) == 2
+    assert "--urd-repetitions" in capsys.readouterr().err
+    both = ["--fe-repetitions", "0", "--urd-repetitions", "0"]
+    assert main([*base, "--out", str(tmp_path / "b"), *both]) == 2
+    assert "at least one repetition" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
 def test_the_training_loader_reads_the_dataset_and_its_export(
     tmp_path: Path, short_protocol: Protocol
 ) -> None:
