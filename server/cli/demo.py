@@ -3,7 +3,9 @@
 ``--out`` is the data root: every participant's session is stored there as it runs
 (so ``analyze`` and ``export`` work on them); the demo's own files (protocol,
 synthesised datasets, analysis and report) go to ``<out>/demo/``. Running it again
-with the same ``--out`` and settings continues a demo that was stopped.
+with the same ``--out`` and settings continues a demo that was stopped. The
+amputee-like participant follows the paper's amputee protocol (flexion-extension
+training data only, the questionnaire every 10 trials; see ``server.demo``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--amputee",
         action=argparse.BooleanOptionalAction,
         default=True,
-        help="add one amputee-like participant (reported, not tested)",
+        help="add one amputee-like participant, run as the paper's amputee (training"
+        " data without ulnar-radial deviation, the questionnaire every 10 trials);"
+        " reported, not tested",
     )
     p.add_argument(
         "--evaluations",
@@ -39,6 +43,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("mixed", "adapts_impedance", "keeps_low"),
         default="mixed",
         help="reaching strategy (mixed: odd participants adapt their impedance)",
+    )
+    p.add_argument(
+        "--px-per-deg",
+        type=float,
+        default=None,
+        metavar="X",
+        help="screen scale in CSS px per degree, > 0 (default: the base protocol's, 10;"
+        " the paper does not give its scale); sets the contact distance of cursor and"
+        " target in degrees",
     )
     p.add_argument("--workers", type=int, default=2, help="participant processes")
     p.add_argument("--no-analysis", action="store_true", help="run the sessions only")
@@ -59,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
             trials_per_block=args.trials_per_block,
             evaluations=args.evaluations,
             strategy=args.strategy,
+            px_per_deg=args.px_per_deg,
             workers=args.workers,
             analyze=not args.no_analysis,
         )

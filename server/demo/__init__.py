@@ -7,13 +7,17 @@ runs, then analyse them all (``server.analysis``). See docs/analysis.md.
 
 - :class:`DemoConfig`, :func:`participant_specs` -- the settings and the participants;
 - :func:`run_demo` -- the whole study; :func:`run_participant` -- one participant;
-- :func:`demo_protocol` -- the paper's protocol reduced to the study's blocks;
+- :func:`demo_protocol` -- the paper's protocol reduced to the study's blocks (the
+  able-bodied participants'); :func:`amputee_protocol` -- the same with the paper's
+  changes for its amputee; :func:`demo_protocols` -- both, by file name;
 - :class:`HeadlessEngine`, :func:`controller_from_model` -- the engine's seams.
 """
 
 from ._config import (
+    AMPUTEE_PROTOCOL_FILE,
     DEFAULT_EVALUATIONS,
     DEFAULT_TICK_HZ,
+    PROTOCOL_FILE,
     DemoConfig,
     ParticipantSpec,
     participant_specs,
@@ -21,10 +25,18 @@ from ._config import (
 from ._engine import DemoRunError, HeadlessEngine, controller_from_model
 from ._participant import DemoPaths, ParticipantOutcome, run_participant
 from ._progress import ProgressPrinter
-from ._protocol import PROTOCOL_FILE, DemoSettingsError, demo_protocol, study_blocks, write_protocol
+from ._protocol import (
+    DemoSettingsError,
+    amputee_protocol,
+    demo_protocol,
+    demo_protocols,
+    study_blocks,
+    write_protocol,
+)
 from ._run import DemoResult, run_demo
 
 __all__ = [
+    "AMPUTEE_PROTOCOL_FILE",
     "DEFAULT_EVALUATIONS",
     "DEFAULT_TICK_HZ",
     "PROTOCOL_FILE",
@@ -37,8 +49,10 @@ __all__ = [
     "ParticipantOutcome",
     "ParticipantSpec",
     "ProgressPrinter",
+    "amputee_protocol",
     "controller_from_model",
     "demo_protocol",
+    "demo_protocols",
     "participant_specs",
     "run_demo",
     "run_participant",

@@ -7,6 +7,13 @@ amputee is number ``participants + 1``) is drawn with individual seed
 ``strategy = "mixed"`` the odd-numbered able-bodied participants and the amputee
 adapt their impedance (raise co-contraction when the cursor does not follow) and the
 even-numbered ones keep it low, like the two kinds of users the paper describes.
+
+Protocols: the able-bodied participants run the study protocol ``demo-study.toml``;
+the amputee runs ``demo-study-amputee.toml``, the same study as the paper ran it
+with its amputee (Ferrante et al. 2022, §4.2): no ulnar-radial deviation in the
+training data (``amputee_acquisition``, default ``urd_repetitions = 0``) and the
+questionnaire every 10 trials instead of after each block
+(``amputee_questionnaire_every_n_trials``). See ``_protocol.py``.
 """
 
 from __future__ import annotations
@@ -26,6 +33,14 @@ Strategy = Literal["mixed", "adapts_impedance", "keeps_low"]
 DEFAULT_EVALUATIONS = 1000
 DEFAULT_TICK_HZ = 62.5
 
+# File names in <out>/demo/protocols/ (the engine loads protocols by file name).
+PROTOCOL_FILE = "demo-study.toml"
+AMPUTEE_PROTOCOL_FILE = "demo-study-amputee.toml"
+# The paper's amputee: flexion-extension only (it "is not asked to perform ulnar-radial
+# deviations") and the questionnaire "after every 10 trials".
+AMPUTEE_ACQUISITION: dict[str, Any] = {"urd_repetitions": 0}
+AMPUTEE_QUESTIONNAIRE_EVERY_N_TRIALS = 10
+
 
 class DemoConfig(BaseModel):
     """Everything that determines a demo run (stored as ``<out>/demo/config.json``).
@@ -34,9 +49,16 @@ class DemoConfig(BaseModel):
     free-space and force-field block (a multiple of the protocol's targets);
     evaluations: the training budget of M; b_max_iter: MLP iterations of B (None: the
     protocol's); task / acquisition: overrides of the protocol's ``[task]`` and
-    ``[acquisition]`` (tests: shorter trials); tick_hz: the engine's loop rate (the
-    participant sees the screen once per tick; 62.5 Hz ~ a 60 Hz display); workers:
-    participant processes.
+    ``[acquisition]`` (tests: shorter trials); px_per_deg: the screen scale [CSS px /
+    deg] of the study protocols' ``[screen]`` (None: the base protocol's; the paper does
+    not give its scale), which sets the contact distance the task and the participants
+    use; amputee_acquisition: overrides of the amputee's ``[acquisition]``, layered over
+    ``acquisition`` (default: no ulnar-radial repetitions, as the paper's amputee);
+    amputee_questionnaire_every_n_trials: the amputee's questionnaires follow every N
+    trials of each block (the paper: 10; capped at the block's trials, when it means
+    after the block; None: as for the able-bodied, the study protocol's schedule);
+    tick_hz: the engine's loop rate (the participant sees the screen once per tick;
+    62.5 Hz ~ a 60 Hz display); workers: participant processes.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -52,13 +74,19 @@ class DemoConfig(BaseModel):
     base_protocol: Path = Path(__file__).resolve().parents[2] / "protocols" / "paper.toml"
     task: dict[str, float] = Field(default_factory=dict)
     acquisition: dict[str, Any] = Field(default_factory=dict)
+    px_per_deg: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
+    amputee_acquisition: dict[str, Any] = Field(default_factory=lambda: dict(AMPUTEE_ACQUISITION))
+    amputee_questionnaire_every_n_trials: Annotated[int, Field(ge=1)] | None = (
+        AMPUTEE_QUESTIONNAIRE_EVERY_N_TRIALS
+    )
     tick_hz: Annotated[float, Field(gt=0)] = DEFAULT_TICK_HZ
     workers: Annotated[int, Field(ge=1, le=16)] = 2
     mi_stride: Annotated[int, Field(ge=1)] = 10
     analyze: bool = True
 
     def identity(self) -> dict[str, Any]:
-        """The settings that must match when a demo continues in the same ``out``."""
+        """The settings that must match when a demo continues in the same ``out``
+        (everything that shapes a protocol or a participant, the amputee's included)."""
         d = self.model_dump(mode="json", exclude={"out", "workers", "analyze", "mi_stride"})
         d["base_protocol"] = Path(d["base_protocol"]).name
         return d
@@ -73,6 +101,7 @@ class ParticipantSpec:
     profile: str
     seed: int
     strategy: str
+    protocol_file: str = PROTOCOL_FILE  # in <out>/demo/protocols/
 
     def source_settings(self, protocol: Protocol) -> dict[str, Any]:
         """Settings of the runtime's source kind "virtual" for a session of ``protocol``.
@@ -91,6 +120,7 @@ class ParticipantSpec:
 
 
 def participant_specs(cfg: DemoConfig) -> list[ParticipantSpec]:
+    """The study's participants in order: able-bodied ``VA01``.. then the amputee."""
     out = []
     for i in range(1, cfg.participants + 1):
         strat = cfg.strategy
@@ -100,5 +130,7 @@ def participant_specs(cfg: DemoConfig) -> list[ParticipantSpec]:
     if cfg.amputee:
         i = cfg.participants + 1
         strat = "adapts_impedance" if cfg.strategy == "mixed" else cfg.strategy
-        out.append(ParticipantSpec(i, "VT01", "amputee", 1000 * cfg.seed + i, strat))
+        out.append(
+            ParticipantSpec(i, "VT01", "amputee", 1000 * cfg.seed + i, strat, AMPUTEE_PROTOCOL_FILE)
+        )
     return out

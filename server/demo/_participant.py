@@ -1,15 +1,21 @@
 """One virtual participant of the study, start to end (runs in a worker process).
 
+Each participant runs its own protocol file (``ParticipantSpec.protocol_file``: the
+study's, or the amputee's, see ``_protocol.py``), which also sets its virtual source's
+contact distance and start (``ParticipantSpec.source_settings``).
+
 1. synthesise the training data (``server.participants.synthesize_dataset``: the
-   protocol's acquisition, 15 + 15 cue repetitions, stored like a recorded block under
-   ``<out>/demo/datasets/<code>/``);
+   protocol's acquisition, 15 + 15 cue repetitions, the amputee's 15 flexion-extension
+   only, stored like a recorded block under ``<out>/demo/datasets/<code>/``);
 2. open the participant's session in the engine (create it, or continue the one a
    killed demo left), connect the virtual participant, calibrate (the runtime's
    calibration; the blocks normalise with their model's normaliser, the one the
    training computed), train M and B (``train`` commands: the runtime's Training
    activity with ``server.training.SessionTrainer``; models stored in the session);
 3. run each free-space and force-field block (``start_block``, the participant's
-   ``ready``); questionnaires are shown and left unanswered (``abort``).
+   ``ready``); questionnaires (after a block; the amputee's also within it) are shown
+   and left unanswered (the clinician's ``skip_questionnaire``, recorded as
+   ``questionnaire_skipped``).
 
 Steps already done in a continued session (calibrated, trained, blocks completed,
 trials finished) are skipped by the same checks, so a rerun resumes.
@@ -32,7 +38,7 @@ from server.training import SessionTrainer, load_dataset, training_settings
 
 from ._config import DemoConfig, ParticipantSpec
 from ._engine import DemoRunError, HeadlessEngine
-from ._protocol import PROTOCOL_FILE, study_blocks
+from ._protocol import study_blocks
 
 Report = Callable[[dict[str, Any]], None]
 TRAIN_PROGRESS_S = 10.0  # wall seconds between training progress messages
@@ -134,12 +140,17 @@ def _block_done(state: dict[str, Any], block_index: int) -> bool:
     return bool(steps) and set(steps) <= set(state.get("steps_done", []))
 
 
+def participant_protocol(spec: ParticipantSpec, paths: DemoPaths) -> Protocol:
+    """The protocol ``spec``'s session runs: its own file in ``paths.protocols``."""
+    return load_protocol(paths.protocols / spec.protocol_file)
+
+
 def run_participant(
     spec: ParticipantSpec, cfg: DemoConfig, report: Report, *, threads: int = 1
 ) -> ParticipantOutcome:
     """Run (or continue) ``spec``'s session; ``report`` gets progress messages (dicts)."""
     paths = DemoPaths(cfg.out)
-    protocol = load_protocol(paths.protocols / PROTOCOL_FILE)
+    protocol = participant_protocol(spec, paths)
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     root = DataRoot(cfg.out)
@@ -185,7 +196,7 @@ def run_participant(
         if existing:
             he.cmd(type="open_session", session_id=existing[-1])
         else:
-            he.cmd(type="create_session", participant_code=spec.code, protocol=PROTOCOL_FILE)
+            he.cmd(type="create_session", participant_code=spec.code, protocol=spec.protocol_file)
         state = he.state()
         sid = str(state["session_id"])
         report({"kind": "session", "code": spec.code, "session_id": sid, "resumed": bool(existing)})
@@ -215,8 +226,9 @@ def run_participant(
                 he.cmd(type="start_block", index=b)
                 he.cmd(Role.PARTICIPANT, ok=False, type="ready")  # refused when resuming
                 sim += he.run_until(lambda: he.phase not in ("block", "instructions"), max_s)
-                if he.phase == "questionnaire":  # nobody answers: shown, then moved on
-                    he.cmd(type="abort")
+                while he.phase == "questionnaire":  # nobody answers: shown, then skipped
+                    he.cmd(type="skip_questionnaire", reason=_NO_OPINIONS)
+                    sim += he.run_until(lambda: he.phase not in ("block", "instructions"), max_s)
                 if failures:
                     raise DemoRunError(f"{spec.code}: {failures}")
             timings[f"block_{b}"] = time.perf_counter() - t
@@ -228,6 +240,9 @@ def run_participant(
                              timings, sim)  # fmt: skip
     report({"kind": "participant_done", "code": spec.code, "outcome": out.__dict__})
     return out
+
+
+_NO_OPINIONS = "in-silico study: a virtual participant has no opinions to give"
 
 
 def _trial_fields(ev: dict[str, Any]) -> dict[str, Any]:

@@ -1,25 +1,35 @@
-"""The demo's protocol: the paper's, reduced to what the in-silico study runs.
+"""The demo's protocols: the paper's, reduced to what the in-silico study runs.
 
 From ``DemoConfig.base_protocol`` (``protocols/paper.toml``): the free-space and
 force-field blocks of both methods in their order (M free, M field, B free, B field),
 each with ``trials_per_block`` trials; familiarisation blocks are dropped (a virtual
 participant does not learn); questionnaires stay as in the paper (they are shown and
 left unanswered). ``training.m.max_evaluations`` is the demo's budget; ``[task]`` and
-``[acquisition]`` take the config's overrides. The result is written as
-``<out>/demo/protocols/demo-study.toml`` (self-contained: questionnaires and bounds
-inline), because the engine loads protocols by file name.
+``[acquisition]`` take the config's overrides, ``[screen] px_per_deg`` the config's
+``px_per_deg``. The result is written as ``<out>/demo/protocols/demo-study.toml``
+(self-contained: questionnaires and bounds inline), because the engine loads
+protocols by file name; the able-bodied participants run it.
+
+The amputee runs ``demo-study-amputee.toml``: the study protocol with the two
+changes the paper made for its amputee (Ferrante et al. 2022, §4.2 and Fig. 4-C):
+the training data has no ulnar-radial deviation ("the amputee is not asked to
+perform ulnar-radial deviations"; ``amputee_acquisition`` over the study's
+``[acquisition]``, default ``urd_repetitions = 0``) and the questionnaire is asked
+"after every 10 trials" of a block instead of once after it
+(``amputee_questionnaire_every_n_trials``). Everything else (blocks, trial orders,
+task, screen, training) is the study's, so the populations differ only there.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from server.protocol import Protocol, ProtocolError, load_protocol
 
-from ._config import DemoConfig
+from ._config import AMPUTEE_PROTOCOL_FILE, PROTOCOL_FILE, DemoConfig
 from ._toml import dumps
 
-PROTOCOL_FILE = "demo-study.toml"
 STUDY_KINDS = ("free_space", "force_field")
 
 
@@ -28,6 +38,7 @@ class DemoSettingsError(ValueError):
 
 
 def demo_protocol(cfg: DemoConfig) -> Protocol:
+    """The study protocol of ``cfg`` (the able-bodied participants'; module docstring)."""
     base = load_protocol(cfg.base_protocol)
     n_targets = len(base.targets)
     if cfg.trials_per_block % n_targets:
@@ -58,16 +69,70 @@ def demo_protocol(cfg: DemoConfig) -> Protocol:
         doc["training"]["b"]["max_iter"] = cfg.b_max_iter
     doc["task"] = {**doc["task"], **cfg.task}
     doc["acquisition"] = {**doc["acquisition"], **cfg.acquisition}
+    if cfg.px_per_deg is not None:
+        doc["screen"] = {**doc["screen"], "px_per_deg": cfg.px_per_deg}
+    return _validate(doc, "demo protocol")
+
+
+def amputee_protocol(cfg: DemoConfig, study: Protocol | None = None) -> Protocol:
+    """The amputee's protocol: ``study`` (default ``demo_protocol(cfg)``) with
+    ``cfg.amputee_acquisition`` over its ``[acquisition]`` and, unless
+    ``cfg.amputee_questionnaire_every_n_trials`` is None, each block's questionnaire
+    every N trials (N capped at the block's trials: the protocol refuses a larger N,
+    and the form then follows the block's last trial, as the paper's would)."""
+    study = demo_protocol(cfg) if study is None else study
+    doc = study.resolved()
+    doc["name"] = "demo-study-amputee"
+    doc["description"] = (
+        f"{study.description} Amputee-like participant, as the paper's amputee:"
+        f" acquisition {_kv(cfg.amputee_acquisition) or 'as for the able-bodied'};"
+        " questionnaire "
+        + (
+            "as for the able-bodied."
+            if cfg.amputee_questionnaire_every_n_trials is None
+            else f"every {cfg.amputee_questionnaire_every_n_trials} trials of each block."
+        )
+    )
+    doc["acquisition"] = {**doc["acquisition"], **cfg.amputee_acquisition}
+    every = cfg.amputee_questionnaire_every_n_trials
+    if every is not None:
+        n_targets = len(study.targets)
+        for b, block in zip(doc["blocks"], study.blocks, strict=True):
+            if block.questionnaire is None:
+                continue
+            b["questionnaire"] = {
+                "ref": block.questionnaire.ref,
+                "when": "every_n_trials",
+                "every_n_trials": min(every, block.n_trials(n_targets)),
+            }
+    return _validate(doc, "amputee protocol")
+
+
+def demo_protocols(cfg: DemoConfig) -> dict[str, Protocol]:
+    """File name -> protocol of every participant of ``cfg`` (the study's first; the
+    amputee's only with ``cfg.amputee``)."""
+    study = demo_protocol(cfg)
+    out = {PROTOCOL_FILE: study}
+    if cfg.amputee:
+        out[AMPUTEE_PROTOCOL_FILE] = amputee_protocol(cfg, study)
+    return out
+
+
+def _kv(d: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in d.items())
+
+
+def _validate(doc: dict[str, Any], what: str) -> Protocol:
     try:
         return Protocol.model_validate(doc)
     except ValueError as exc:
-        raise DemoSettingsError(f"demo protocol: {exc}") from None
+        raise DemoSettingsError(f"{what}: {exc}") from None
 
 
-def write_protocol(protocol: Protocol, folder: Path) -> Path:
-    """Write ``protocol`` as ``folder/demo-study.toml`` and check it reads back equal."""
+def write_protocol(protocol: Protocol, folder: Path, name: str = PROTOCOL_FILE) -> Path:
+    """Write ``protocol`` as ``folder/name`` and check it reads back equal."""
     folder.mkdir(parents=True, exist_ok=True)
-    path = folder / PROTOCOL_FILE
+    path = folder / name
     path.write_text(dumps(protocol.resolved(), header=__doc__.splitlines()[0]), encoding="utf-8")
     try:
         back = load_protocol(path)

@@ -3,7 +3,8 @@
 ``run_demo(cfg)``:
 
 1. checks ``<out>/demo/config.json`` (a demo continued in the same ``out`` must have
-   the same settings) and writes the demo protocol;
+   the same settings) and writes the demo's protocols (the study's and, with the
+   amputee, the amputee's: ``_protocol.py``);
 2. runs the participants (``_participant.run_participant``) on ``cfg.workers``
    spawned processes (one participant each at a time; M's training then uses one
    thread, so two workers fill two cores), their progress messages going through a
@@ -30,12 +31,13 @@ from multiprocessing import get_context
 from typing import Any
 
 from server.analysis import AnalysisConfig, AnalysisOutput, analyze, study_table
+from server.protocol import Protocol
 
 from ._config import DemoConfig, ParticipantSpec, participant_specs
 from ._engine import DemoRunError
 from ._participant import DemoPaths, ParticipantOutcome, run_participant
 from ._progress import ProgressPrinter
-from ._protocol import DemoSettingsError, demo_protocol, study_blocks, write_protocol
+from ._protocol import DemoSettingsError, demo_protocols, study_blocks, write_protocol
 
 CONFIG_FILE = "config.json"
 
@@ -108,6 +110,17 @@ def _check_config(cfg: DemoConfig, paths: DemoPaths) -> None:
     path.write_text(json.dumps(ident, indent=2, sort_keys=True))
 
 
+def prepare_demo(cfg: DemoConfig, paths: DemoPaths) -> dict[str, Protocol]:
+    """Build the demo's protocols, check ``cfg`` against a demo already in ``paths``
+    (refused before anything is written) and write the protocols; returns them by file
+    name (the study's first)."""
+    protocols = demo_protocols(cfg)
+    _check_config(cfg, paths)
+    for name, protocol in protocols.items():
+        write_protocol(protocol, paths.protocols, name)
+    return protocols
+
+
 def _run_participants(
     specs: list[ParticipantSpec], cfg: DemoConfig, on_message: Callable[[dict], None]
 ) -> list[ParticipantOutcome]:
@@ -153,10 +166,11 @@ def run_demo(
     """Run (or continue) the demo of ``cfg``; see the module docstring."""
     t0 = time.perf_counter()
     paths = DemoPaths(cfg.out)
-    protocol = demo_protocol(cfg)
-    _check_config(cfg, paths)
-    write_protocol(protocol, paths.protocols)
+    protocols = prepare_demo(cfg, paths)
     specs = participant_specs(cfg)
+    # Every participant runs the same blocks (the amputee's protocol changes only its
+    # acquisition and questionnaire schedule), so the study protocol counts the trials.
+    protocol = next(iter(protocols.values()))
     n_trials = sum(
         protocol.blocks[b].n_trials(len(protocol.targets)) for b in study_blocks(protocol)
     )

@@ -4,7 +4,9 @@ A subprocess runs the demo with 3 virtual participants (2 able-bodied, 1 amputee
 and tiny settings on one worker and is killed with SIGKILL during the second
 participant's first block. The sessions it leaves must be valid and analysable; the
 same demo run again (two workers) continues the killed session, runs the third
-participant and writes the analysis and the report.
+participant and writes the analysis and the report. The third is the amputee-like
+VT01, on its own protocol (no ulnar-radial training data, a questionnaire every 2
+trials here, so the forms within a block are skipped too).
 """
 
 from __future__ import annotations
@@ -20,11 +22,12 @@ from pathlib import Path
 import pytest
 
 from server.analysis import analyze
-from server.demo import PROTOCOL_FILE, DemoConfig, DemoPaths, run_demo
+from server.demo import AMPUTEE_PROTOCOL_FILE, PROTOCOL_FILE, DemoConfig, DemoPaths, run_demo
 from server.metrics import MEASURES
 from server.protocol import load_protocol
 from server.storage import DataRoot
 from server.storage.export import export_session
+from server.training import load_dataset
 
 pytestmark = pytest.mark.slow
 
@@ -33,8 +36,9 @@ KILL_AT = "participant 2 of 3 (VA02): block 0 trial 3/4"
 
 
 def tiny_config(out: Path, workers: int) -> DemoConfig:
-    """4 trials per block, 5 s timeout, 3 cue repetitions, 10 evaluations, 10 MLP
-    iterations: every stage runs, nothing learns much."""
+    """4 trials per block, 5 s timeout, 3 cue repetitions (the amputee's 2), 10
+    evaluations, 10 MLP iterations: every stage runs, nothing learns much. The
+    amputee's questionnaire every 2 trials: one within each block, one after it."""
     return DemoConfig(
         out=out,
         participants=2,
@@ -44,6 +48,7 @@ def tiny_config(out: Path, workers: int) -> DemoConfig:
         b_max_iter=10,
         task={"timeout_s": 5.0, "rest_s": 0.5, "rest_max_s": 2.0},
         acquisition={"fe_repetitions": 2, "urd_repetitions": 1, "move_s": 3.0, "hold_s": 0.5},
+        amputee_questionnaire_every_n_trials=2,
         workers=workers,
     )
 
@@ -141,13 +146,28 @@ def test_continued_demo_completes_every_session(demo: dict) -> None:
         assert {b.status for b in store.blocks()} >= {"started", "completed"}
         # The questionnaires were shown and nobody answered.
         assert store.events("questionnaire_shown") and not store.answers()
-        # The participant judged "in the target" with the protocol's contact distance.
-        screen = load_protocol(DemoPaths(demo["out"]).protocols / PROTOCOL_FILE).screen
+        skipped = store.events("questionnaire_skipped")
+        assert len(skipped) == len(store.events("questionnaire_shown"))
+        assert all("no opinions" in e.payload["reason"] for e in skipped)
+        # Each session ran its participant's own protocol file ...
+        name = AMPUTEE_PROTOCOL_FILE if o.code == "VT01" else PROTOCOL_FILE
+        protocol = load_protocol(DemoPaths(demo["out"]).protocols / name)
+        assert store.protocol() == protocol.resolved()
+        # ... with its questionnaire schedule: 1 form per block, the amputee's 2.
+        assert len(skipped) == (8 if o.code == "VT01" else 4)
+        # The participant judged "in the target" with its protocol's contact distance.
+        screen = protocol.screen
         src = store.sources()[-1].settings
         assert src["settings"]["contact_deg"] == pytest.approx(screen.contact_distance_deg)
         assert math.degrees(src["source"]["contact_rad"]) == pytest.approx(
             screen.contact_distance_deg
         )
+    # The amputee's training data has flexion-extension only, the others' both axes.
+    axes = {
+        code: {t.axis for t in load_dataset(DemoPaths(demo["out"]).datasets / code).trials}
+        for code in by_code
+    }
+    assert axes == {"VA01": {"fe", "urd"}, "VA02": {"fe", "urd"}, "VT01": {"fe"}}
     # The continued session has every trial of every block finished exactly once; a
     # trial the kill cut off (if its start was committed) is marked interrupted.
     va02 = root.open_session(demo["sessions"]["VA02"]).trials()
