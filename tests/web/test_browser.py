@@ -125,7 +125,9 @@ def test_session_from_login_to_questionnaire(chromium, server, artifacts) -> Non
         if dash.locator("#trials tbody tr").count() >= 1 and len(xs) > 40:
             break
         task.wait_for_timeout(50)
-    assert len(xs) > 20 and max(xs) - min(xs) > 10, "the cursor moves on the participant page"
+    # The block is 2 trials with a 0.3 s dwell: on a fast host it can end (and the page
+    # move on to the questionnaire) after ~1.5 s, so a few frames are all there may be.
+    assert len(xs) >= 8 and max(xs) - min(xs) > 10, "the cursor moves on the participant page"
     assert frames_seen > 60, "the canvas is redrawn every animation frame"
     dash.wait_for_selector("#trials tbody tr", timeout=15000)
     dash.screenshot(path=artifacts / "dashboard_block.png", full_page=True)
