@@ -25,6 +25,13 @@ def test_paper_protocol_gives_its_own_numbers(paper) -> None:
     a = ms.anneal
     assert (a.max_evaluations, a.max_iterations) == (m.max_evaluations, m.max_iterations)
     assert a.seed == m.seed and ms.signal == m.cost_signal and ms.threads == 2
+    # the annealing starts where the protocol says (paper.toml: the shipped start file)
+    assert m.start is not None and ms.start == m.start
+    no_start = paper.model_copy(
+        update={"training": paper.training.model_copy(
+            update={"m": m.model_copy(update={"start": None})})}
+    )  # fmt: skip
+    assert training_settings(no_start, threads=2)[0].start is None
     # paper.toml picks the "default" schedule (the paper's T0 = 300 on the unit box
     # samples uniformly, docs/training.md §4): the CLI's tuned visit and temperature.
     assert m.anneal_preset == "default"
