@@ -63,22 +63,21 @@ def main(argv: list[str]) -> int:
         train_m,
     )
     from server.training._anneal import preset
-    from server.training._start import read_start
+    from server.training._start import start_option
 
     t0 = time.perf_counter()
     folder = _dataset(args.dataset)
     ds = load_dataset(folder)
     print(f"dataset {folder}: loaded in {time.perf_counter() - t0:.1f} s, sha256 {ds.sha256[:12]}")
     bounds = load_bounds(args.bounds)
-    update: dict[str, object] = {"max_evaluations": args.evaluations}
-    kind = args.start if args.start in ("default", "random") else "file"
-    if kind != "file":
-        update["start"] = kind
+    kind, start = start_option(args.start)
     settings = MSettings(
-        anneal=preset(args.preset).model_copy(update=update),
+        anneal=preset(args.preset).model_copy(
+            update={"max_evaluations": args.evaluations, "start": kind}
+        ),
         threads=args.threads,
         restarts=args.restarts,
-        start=read_start(args.start) if kind == "file" else None,
+        start=start,
     )
     print(f"start: {args.start}")
     model = build_m_model(settings.base)

@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         write_model,
     )
     from server.training._anneal import preset
-    from server.training._start import read_start
+    from server.training._start import start_option
 
     if args.evaluations < 1:
         raise ValueError(f"--evaluations: must be >= 1, got {args.evaluations}")
@@ -102,13 +102,7 @@ def run(args: argparse.Namespace) -> int:
         update = {"seed": args.seed, "max_evaluations": args.evaluations}
         if args.start is None:
             args.start = str(DEFAULT_START)
-        start = None
-        if args.start in ("default", "random"):
-            update["start"] = args.start
-        elif not Path(args.start).is_file():
-            raise FileNotFoundError(f"--start: no such file: {args.start}")
-        else:
-            start = read_start(args.start)
+        update["start"], start = start_option(args.start)
         anneal = preset(args.preset).model_copy(update=update)
         m_settings = MSettings(
             signal=args.signal,

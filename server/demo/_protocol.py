@@ -81,20 +81,16 @@ def amputee_protocol(cfg: DemoConfig, study: Protocol | None = None) -> Protocol
     every N trials (N capped at the block's trials: the protocol refuses a larger N,
     and the form then follows the block's last trial, as the paper's would)."""
     study = demo_protocol(cfg) if study is None else study
+    every = cfg.amputee_questionnaire_every_n_trials
     doc = study.resolved()
     doc["name"] = "demo-study-amputee"
     doc["description"] = (
         f"{study.description} Amputee-like participant, as the paper's amputee:"
         f" acquisition {_kv(cfg.amputee_acquisition) or 'as for the able-bodied'};"
         " questionnaire "
-        + (
-            "as for the able-bodied."
-            if cfg.amputee_questionnaire_every_n_trials is None
-            else f"every {cfg.amputee_questionnaire_every_n_trials} trials of each block."
-        )
+        + ("as for the able-bodied." if every is None else f"every {every} trials of each block.")
     )
     doc["acquisition"] = {**doc["acquisition"], **cfg.amputee_acquisition}
-    every = cfg.amputee_questionnaire_every_n_trials
     if every is not None:
         n_targets = len(study.targets)
         for b, block in zip(doc["blocks"], study.blocks, strict=True):

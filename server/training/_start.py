@@ -45,6 +45,19 @@ def read_start(path: str | Path) -> MtuStart:
     return start_from_model(doc, f"model file {path.name}")
 
 
+def start_option(spec: str, option: str = "--start") -> tuple[str, MtuStart | None]:
+    """A ``--start`` value -> (``AnnealSettings.start``, the start point or None).
+
+    "default" and "random" name dual_annealing's own starts; anything else is a start
+    file or an M model file (a missing one is a ``FileNotFoundError`` naming ``option``).
+    """
+    if spec in ("default", "random"):
+        return spec, None
+    if not Path(spec).is_file():
+        raise FileNotFoundError(f"{option}: no such file: {spec}")
+    return "default", read_start(spec)
+
+
 def start_from_model(doc: dict[str, Any], source: str) -> MtuStart:
     """The trained MTU parameters of an M model document as a start."""
     cfg = doc["config"]
