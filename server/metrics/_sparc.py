@@ -41,7 +41,8 @@ def sparc(
         fs_hz: sampling rate [Hz].
         padlevel: extra powers of two of zero padding (>= 0).
         fc_hz: upper cut-off of the spectrum considered [Hz].
-        amp_th: normalised magnitude threshold that bounds the band, in (0, 1].
+        amp_th: normalised magnitude threshold that bounds the band, in [0, 1]. 0 applies
+            no threshold (the band is every bin up to fc_hz), as the authors' code allows.
 
     Returns:
         SPARC (dimensionless, <= 0). NaN with a `MeasureUndefinedWarning` when the speed
@@ -57,8 +58,8 @@ def sparc(
     if isinstance(padlevel, bool) or int(padlevel) != padlevel or padlevel < 0:
         raise MetricsInputError(f"padlevel: must be an integer >= 0, got {padlevel!r}")
     th = float(amp_th)
-    if not (0.0 < th <= 1.0):
-        raise MetricsInputError(f"amp_th: must lie in (0, 1], got {amp_th!r}")
+    if not (0.0 <= th <= 1.0):
+        raise MetricsInputError(f"amp_th: must lie in [0, 1], got {amp_th!r}")
 
     n = v.shape[0]
     # ceil(log2(n)) computed exactly in integers.

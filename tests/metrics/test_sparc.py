@@ -58,6 +58,25 @@ def test_all_zero_speed_is_nan_with_reason() -> None:
         assert np.isnan(sparc(np.zeros(50), 100.0))
 
 
+# amp_th = 0 (no amplitude threshold: the band is every bin up to fc). Values printed by
+# the authors' code (siva82kb/SPARC scripts/smoothness.py at 3650934, numpy 2.4.6) with
+# amp_th=0.0 and the default padlevel=4, fc=10.0, to 6 decimals, hence REF_TOL.
+def test_no_amplitude_threshold_gaussian_bell() -> None:
+    t = np.arange(-1, 1, 0.01)
+    assert sparc(np.exp(-5 * t**2), 100.0, amp_th=0.0) == pytest.approx(-1.860651, abs=REF_TOL)
+
+
+def test_no_amplitude_threshold_minimum_jerk() -> None:
+    v = _min_jerk_speed(1.0, 100.0)
+    assert sparc(v, 100.0, amp_th=0.0) == pytest.approx(-1.869450, abs=REF_TOL)
+
+
+def test_no_amplitude_threshold_two_submovements() -> None:
+    t = np.arange(0, 1.5, 0.01)
+    v = _gauss(t, 0.25, 0.5) + _gauss(t, 1.25, 0.5)
+    assert sparc(v, 100.0, amp_th=0.0) == pytest.approx(-5.980531, abs=REF_TOL)
+
+
 def test_single_bin_band_is_nan() -> None:
     # fs/nfft = 1000/32 Hz > fc = 10 Hz: only the DC bin lies below fc.
     with pytest.warns(MeasureUndefinedWarning, match="single frequency bin"):
@@ -72,7 +91,8 @@ def test_single_bin_band_is_nan() -> None:
         ([1.0], {}, "at least 2"),
         ([1.0, 2.0], {"fs_hz": 0.0}, "fs_hz"),
         ([1.0, 2.0], {"padlevel": -1}, "padlevel"),
-        ([1.0, 2.0], {"amp_th": 0.0}, "amp_th"),
+        ([1.0, 2.0], {"amp_th": -0.01}, "amp_th"),
+        ([1.0, 2.0], {"amp_th": 1.5}, "amp_th"),
     ],
 )
 def test_bad_input(speed: list, kwargs: dict, match: str) -> None:
