@@ -1,0 +1,1 @@
+"""The standing security suite (issue 13): loopback only, bounded in count and time."""
