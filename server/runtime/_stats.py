@@ -49,6 +49,10 @@ class Histogram:
         i = int(np.searchsorted(np.cumsum(self._counts), rank))
         return min((i + 1) * self.bin_s, self.peak_s) if i < self.n_bins else self.peak_s
 
+    def counts(self) -> np.ndarray:
+        """A copy of the bin counts (``n_bins`` bins, then the overflow bin)."""
+        return self._counts.copy()
+
     def mean(self) -> float:
         return self.total_s / self.count if self.count else float("nan")
 
@@ -57,6 +61,19 @@ class Histogram:
         self.count = 0
         self.total_s = 0.0
         self.peak_s = 0.0
+
+
+def percentile_of_counts(counts: np.ndarray, p: float, bin_s: float) -> float:
+    """Upper edge of the bin holding the ``p``-th percentile of a histogram's ``counts``
+    (e.g. the difference of two ``Histogram.counts()`` copies), s; NaN when empty. The
+    overflow bin reports its lower edge (its values are unknown)."""
+    total = int(counts.sum())
+    if total <= 0:
+        return float("nan")
+    rank = min(max(int(np.ceil(p / 100.0 * total)), 1), total)
+    i = int(np.searchsorted(np.cumsum(counts), rank))
+    n_bins = counts.size - 1
+    return (i + 1) * bin_s if i < n_bins else n_bins * bin_s
 
 
 @dataclass(frozen=True, slots=True)

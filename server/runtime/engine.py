@@ -29,6 +29,7 @@ from server.runtime._config import EngineConfig
 from server.runtime._faults import FaultLog
 from server.runtime._gc import GcMonitor
 from server.runtime._gc import freeze as gc_freeze
+from server.runtime._health import HealthReporter, HealthWindow
 from server.runtime._intent import ControllerFactory, default_controller_factory
 from server.runtime._lifecycle import close_session, create_session, open_session
 from server.runtime._loop import LoopRunner, TickInfo
@@ -105,6 +106,9 @@ class Engine:
         )
         self.loop = LoopRunner(cfg.tick_hz, self._tick, self.clock, on_error=self._tick_error)
         self.gc = GcMonitor()
+        # Tick p99 and missed deadlines of the last minute, published once a second.
+        self.health = HealthWindow(self.loop)
+        self._health_reporter = HealthReporter(self.health, self.clock.now, self.pump.offer)
 
     # ----- life cycle -------------------------------------------------------------------
 
@@ -120,9 +124,11 @@ class Engine:
             switch_interval_s=self.config.switch_interval_s,
             realtime_priority=self.config.realtime_priority,
         )
+        self._health_reporter.start()
 
     def stop(self) -> None:
         """Stop the loop, close the open session (commits everything), stop the pumps."""
+        self._health_reporter.stop()
         self.loop.stop()
         with self._command_lock, self._lock:
             runner, self.runner = self.runner, None
@@ -343,7 +349,10 @@ class Engine:
             if runner is None or (
                 session_id is not None and runner.session.session_id != session_id
             ):
-                return {"open": False, "session_id": session_id, "phase": "idle", "loop": loop}
+                return {
+                    "open": False, "session_id": session_id, "phase": "idle", "loop": loop,
+                    "health": self.health.latest,
+                }  # fmt: skip
             s = runner.session
             rp = s.resume_point
             return {
@@ -357,6 +366,7 @@ class Engine:
                 "recent_events": list(s.recent_events),
                 "faults": self.faults.counts(),
                 "loop": loop,
+                "health": self.health.latest,
                 "publish": self.pump.counters(),
                 "samples_written": dict(s.samples_written),
                 "resume_point": None if rp is None else {
@@ -389,6 +399,7 @@ class Engine:
             "publish": self.pump.counters(),
             "faults": self.faults.counts(),
             "gc": self.gc.summary(),
+            "health": self.health.latest,
         }
 
     @property

@@ -17,6 +17,8 @@ says ``_deg``):
   ``{kind, session_id, ...}`` (e.g. ``{"kind": "training", "method": "M",
   "evaluations": 120, "best_cost": 0.03, "eta_s": 12.0}``).
 - ``"session"``: session state changes: ``{session_id, phase, step_index, ...}``.
+- ``"health"``: the engine's health once a second (``server.runtime._health``: tick
+  p99 and missed deadlines of the last minute, scheduling, level); clinician only.
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
-TOPICS: tuple[str, ...] = ("state", "events", "progress", "session")
+TOPICS: tuple[str, ...] = ("state", "events", "progress", "session", "health")
 
 
 @runtime_checkable
