@@ -3,6 +3,11 @@
 Streams are read and written in batches of ``chunk_rows`` rows, relational
 tables in batches of 10 000 rows, so memory stays bounded by the batch size,
 not the session length.
+
+CSV only: a text cell that begins with ``=``, ``+``, ``-``, ``@``, a tab or a
+carriage return gets a leading single quote (OWASP's rule against CSV injection:
+a spreadsheet would otherwise run ``=HYPERLINK(...)`` typed as a free-text answer).
+Numeric columns are never touched, and parquet keeps the raw text.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 
 from server import __version__
 from server.storage._paths import safe_join
@@ -51,6 +57,24 @@ def rows_batch(rows: list[tuple], schema: pa.Schema) -> pa.RecordBatch:
     )
 
 
+# A cell a spreadsheet would evaluate: formula, DDE (+cmd|...), @-function, or one
+# hidden behind a leading tab / carriage return.
+_FORMULA_START = r"^([=+\-@\t\r])"
+
+
+def neutralise_formulas(batch: pa.RecordBatch) -> pa.RecordBatch:
+    """``batch`` with a single quote before every text cell that starts a formula."""
+    arrays = [
+        pc.replace_substring_regex(
+            col, pattern=_FORMULA_START, replacement=r"'\1", max_replacements=1
+        )
+        if pa.types.is_string(col.type)
+        else col
+        for col in batch.columns
+    ]
+    return pa.RecordBatch.from_arrays(arrays, schema=batch.schema)
+
+
 def _units_entry(file: str, rows: int, description: str, cols: list[tuple[str, str, str]]):
     return {
         "file": file,
@@ -72,7 +96,8 @@ def export_tables(
         path = safe_join(out_dir, f"{spec.name}.{fmt}")
         with TableSink(path, schema, fmt) as sink:  # type: ignore[arg-type]
             for rows in store.iter_table(spec.name):
-                sink.write(rows_batch(rows, schema))
+                batch = rows_batch(rows, schema)
+                sink.write(neutralise_formulas(batch) if fmt == "csv" else batch)
         written.append(path)
         cols = [(c.name, c.unit, c.description) for c in spec.columns]
         tables[spec.name] = _units_entry(path.name, sink.rows, spec.description, cols)
