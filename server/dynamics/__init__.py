@@ -22,6 +22,7 @@ from ._coefficients import (
     COEF_SIZE,
     JointCoefficients,
     gravity_torque_nm,
+    gravity_torque_sc_nm,
 )
 from ._errors import DynamicsInputError, ModelStructureError
 from ._limits import (
@@ -82,6 +83,7 @@ __all__ = [
     "RobotJoint",
     "build_full_model",
     "gravity_torque_nm",
+    "gravity_torque_sc_nm",
     "plant_step",
     "plant_step_scalar",
     "puma560",

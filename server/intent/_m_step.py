@@ -25,10 +25,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from server.dynamics import soft_limit_torque_nm
-from server.mtu import _equations as eq
-from server.mtu import activation_step, joint_impedance2, mtu_kinematics
-from server.mtu._activation import steady_state
-from server.mtu._implicit import STATUS_NOT_CONVERGED
+from server.mtu import (
+    STATUS_NOT_CONVERGED,
+    activation_step,
+    joint_impedance2,
+    mtu_kinematics,
+    steady_state,
+)
+from server.mtu import equations as eq
 
 from ._m_model import EXT, FLEX, MModel
 from ._signals import StepSignals

@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from server.kernels import _layout as lay
 from server.kernels._rows import trajectory_from_columns
-from server.mtu import _equations as eq
+from server.mtu import equations as eq
 
 from ._inputs import SimulationInputError, check_inputs
 from ._m_model import EXT, FLEX, MModel

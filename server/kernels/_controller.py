@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 from server.intent._m_model import MModel
 from server.intent._signals import StepSignals
-from server.mtu import _equations as eq
+from server.mtu import equations as eq
 
 from ._layout import (
     N_OUT,

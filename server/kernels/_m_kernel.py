@@ -16,13 +16,16 @@ import numpy as np
 from numba import njit
 
 from server.control import force_field_torque_nm
-from server.dynamics import soft_limit_torque_nm
-from server.dynamics._coefficients import COEF_INERTIA, gravity_torque_sc_nm
-from server.mtu import _equations as eq
-from server.mtu._activation import activation_step, delay_step
-from server.mtu._geometry import mtu_kinematics, mtu_kinematics_sc
-from server.mtu._implicit import STATUS_NOT_CONVERGED
-from server.mtu._joint import joint_impedance2
+from server.dynamics import COEF_INERTIA, gravity_torque_sc_nm, soft_limit_torque_nm
+from server.mtu import (
+    STATUS_NOT_CONVERGED,
+    activation_step,
+    delay_step,
+    joint_impedance2,
+    mtu_kinematics,
+    mtu_kinematics_sc,
+)
+from server.mtu import equations as eq
 
 from ._layout import (
     C_D_VIOL,

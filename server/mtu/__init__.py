@@ -12,9 +12,13 @@ Readable API (pure, SI units; see docs/mtu.md):
 - joint space: :func:`joint_impedance` -> :class:`JointImpedance`, scalar
   :func:`joint_impedance2`, :func:`enforce_impedance`.
 
-The scalar equations for compiled kernels live in ``server.mtu._equations``.
+The scalar equations for compiled kernels (``register_jitable``, shared by the readable
+step of ``server.intent`` and the kernels of ``server.kernels``) are the public module
+namespace ``server.mtu.equations`` (``from server.mtu import equations as eq``), with the
+scalar ``mtu_kinematics_sc`` and the Newton status flag ``STATUS_NOT_CONVERGED``.
 """
 
+from . import _equations as equations
 from ._activation import (
     ActivationConfig,
     activate,
@@ -24,7 +28,16 @@ from ._activation import (
     steady_state,
 )
 from ._errors import MtuInputError, MtuParamsError
-from ._geometry import EXTENSOR, FLEXOR, MtuGeometry, default_geometry, mtu_kinematics, mtu_length
+from ._geometry import (
+    EXTENSOR,
+    FLEXOR,
+    MtuGeometry,
+    default_geometry,
+    mtu_kinematics,
+    mtu_kinematics_sc,
+    mtu_length,
+)
+from ._implicit import STATUS_NOT_CONVERGED
 from ._joint import (
     K_MIN_DEFAULT_NM_RAD,
     JointImpedance,
@@ -42,6 +55,7 @@ __all__ = [
     "HAEUFLE_2014",
     "K_MIN_DEFAULT_NM_RAD",
     "PARAM_NAMES",
+    "STATUS_NOT_CONVERGED",
     "ActivationConfig",
     "JointImpedance",
     "MtuGeometry",
@@ -56,12 +70,14 @@ __all__ = [
     "default_geometry",
     "delay_step",
     "enforce_impedance",
+    "equations",
     "equilibrium_l_ce",
     "evaluate",
     "integrate",
     "joint_impedance",
     "joint_impedance2",
     "mtu_kinematics",
+    "mtu_kinematics_sc",
     "mtu_length",
     "steady_state",
 ]

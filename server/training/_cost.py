@@ -45,8 +45,8 @@ from server.kernels._layout import (
     C_SSE_QR,
     N_COST,
 )
-from server.mtu import _equations as eq
-from server.mtu._geometry import mtu_kinematics
+from server.mtu import equations as eq
+from server.mtu import mtu_kinematics
 from server.protocol import MtuConstraints
 
 from ._dataset import TrialRows
