@@ -1,8 +1,14 @@
 """Login and logout of clinicians (HTML forms), and ``/api/me``.
 
-The login form has a CSRF token too (login CSRF): a random nonce in a
-``SameSite=Strict`` cookie and its HMAC in the form. Failed logins are rate
-limited per (user name, client address), see ``_ratelimit``.
+The login form has a CSRF token too (login CSRF): a nonce in a
+``SameSite=Strict`` cookie and its HMAC in the form. The nonce carries the time
+it was issued (signed with it), so a form expires on the server after
+``login_form_max_age_s`` whatever the browser keeps.
+
+Failed logins are rate limited per (user name, client address) and per address,
+see ``_ratelimit``; the attempt is charged before the password is checked.
+Password checks (argon2) run in ``_pwcheck``'s bounded pool, never in the thread
+pool of the sync routes; when it is full the login is refused with 503.
 """
 
 from __future__ import annotations
@@ -10,11 +16,13 @@ from __future__ import annotations
 import math
 import re
 import secrets
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Form, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from pydantic import BaseModel
+from starlette.concurrency import run_in_threadpool
 
 from server.api._deps import CSRF_FIELD, Clinician, Svc, csrf_form, web_session
 from server.api._security import check_signature, sign
@@ -26,6 +34,8 @@ router = APIRouter()
 LOGIN_COOKIE = "il_login"
 _SAFE_NEXT = re.compile(r"/(?!/)[A-Za-z0-9/_.~-]*(\?[A-Za-z0-9_=&.~-]*)?")
 CLOSE_LOGGED_OUT = 4001
+_NONCE = re.compile(r"(\d{1,12})\.([A-Za-z0-9_-]{22})")
+BUSY_RETRY_S = 1
 
 
 def safe_next(value: str | None) -> str:
@@ -49,7 +59,7 @@ def _login_page(
     user: str = "",
     headers: dict[str, str] | None = None,
 ) -> Response:
-    nonce = secrets.token_urlsafe(16)
+    nonce = f"{int(svc.wall_clock())}.{secrets.token_urlsafe(16)}"
     resp = svc.templates.TemplateResponse(
         request,
         "login.html",
@@ -66,7 +76,7 @@ def _login_page(
     resp.set_cookie(
         LOGIN_COOKIE,
         nonce,
-        max_age=3600,
+        max_age=int(svc.settings.login_form_max_age_s),
         path="/login",
         httponly=True,
         samesite="strict",
@@ -83,8 +93,42 @@ def login_form(request: Request, svc: Svc, next: str | None = None) -> Response:
     return _login_page(request, svc, next_path=safe_next(next))
 
 
+def nonce_fresh(svc: Svc, nonce: str) -> bool:
+    """True if ``nonce`` is one of ours (format) and younger than the form's max age."""
+    m = _NONCE.fullmatch(nonce)
+    if m is None:
+        return False
+    age_s = svc.wall_clock() - int(m.group(1))
+    return -60.0 <= age_s <= svc.settings.login_form_max_age_s  # a minute of clock skew
+
+
+@dataclass(frozen=True, slots=True)
+class _Outcome:
+    """Result of one login attempt: ``ok``, or refused (``busy``: no free check slot;
+    ``wait_s`` > 0: rate limited), or a wrong name or password."""
+
+    ok: bool = False
+    busy: bool = False
+    wait_s: float = 0.0
+
+
+async def _check_password(svc: Svc, user: str, address: str, password: str) -> _Outcome:
+    """Charge the attempt, then check the password in the bounded pool."""
+    pool = svc.password_checks
+    if not pool.try_acquire():
+        return _Outcome(busy=True)
+    wait_s = svc.limiter.reserve(user, address)
+    if wait_s > 0 or not user:
+        pool.release()
+        return _Outcome(wait_s=wait_s)
+    ok = await pool.run_and_release(lambda: svc.accounts.verify(user, password))
+    if ok:
+        svc.limiter.success(user, address)
+    return _Outcome(ok=ok)
+
+
 @router.post("/login", response_class=HTMLResponse, tags=["auth"])
-def login(
+async def login(
     request: Request,
     svc: Svc,
     username: Annotated[str, Form(max_length=64)] = "",
@@ -95,8 +139,9 @@ def login(
     """Check the name and password; on success set the session cookie and redirect."""
     next_path = safe_next(next)
     nonce = request.cookies.get(LOGIN_COOKIE, "")
-    if not nonce or not check_signature(svc.secret, "login", nonce, csrf_token):
-        return _login_page(
+    if not nonce_fresh(svc, nonce) or not check_signature(svc.secret, "login", nonce, csrf_token):
+        return await run_in_threadpool(
+            _login_page,
             request,
             svc,
             next_path=next_path,
@@ -105,10 +150,23 @@ def login(
         )
     user = username.strip().lower()
     address = request.client.host if request.client else "?"
-    wait_s = svc.limiter.retry_after_s(user, address)
-    if wait_s > 0:
-        retry = str(max(1, math.ceil(wait_s)))
-        return _login_page(
+    outcome = await _check_password(svc, user, address, password)
+    if outcome.busy:
+        retry = str(BUSY_RETRY_S)
+        return await run_in_threadpool(
+            _login_page,
+            request,
+            svc,
+            next_path=next_path,
+            status=503,
+            user=user,
+            error="The server is busy checking other logins. Please try again in a moment.",
+            headers={"Retry-After": retry},
+        )
+    if outcome.wait_s > 0:
+        retry = str(max(1, math.ceil(outcome.wait_s)))
+        return await run_in_threadpool(
+            _login_page,
             request,
             svc,
             next_path=next_path,
@@ -117,9 +175,9 @@ def login(
             error=f"Too many failed attempts. Try again in {retry} s.",
             headers={"Retry-After": retry},
         )
-    if not user or not svc.accounts.verify(user, password):
-        svc.limiter.failure(user, address)
-        return _login_page(
+    if not outcome.ok:
+        return await run_in_threadpool(
+            _login_page,
             request,
             svc,
             next_path=next_path,
@@ -127,8 +185,7 @@ def login(
             user=user,
             error="Wrong user name or password.",
         )
-    svc.limiter.success(user, address)
-    cookie, _ = svc.web_sessions.create(user)
+    cookie, _ = await run_in_threadpool(svc.web_sessions.create, user)
     resp = RedirectResponse(next_path, status_code=303)
     resp.set_cookie(
         COOKIE_NAME,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -13,6 +15,7 @@ from server.api._accounts import AccountStore
 from server.api._authdb import AuthDb
 from server.api._hub import Hub
 from server.api._links import LinkStore
+from server.api._pwcheck import PasswordCheckPool
 from server.api._ratelimit import LoginRateLimiter
 from server.api._settings import Settings, load_secret_key
 from server.api._websessions import WebSessionStore
@@ -31,6 +34,8 @@ class Services:
     hub: Hub
     templates: Jinja2Templates
     data_root: DataRoot
+    password_checks: PasswordCheckPool
+    wall_clock: Callable[[], float] = time.time
     engine: Any = None
     scene: Any = None
     extra: dict[str, Any] = field(default_factory=dict)
@@ -71,9 +76,14 @@ def build_services(
         ),
         links=LinkStore(db),
         limiter=LoginRateLimiter(
-            settings.login_free_failures, settings.login_max_backoff_s, **rl_kwargs
+            settings.login_free_failures,
+            settings.login_max_backoff_s,
+            address_free_failures=settings.login_free_failures_per_address,
+            **rl_kwargs,
         ),
         hub=hub or Hub(),
         templates=templates,
         data_root=data_root,
+        password_checks=PasswordCheckPool(settings.login_max_concurrent_checks),
+        wall_clock=wall_clock or time.time,
     )

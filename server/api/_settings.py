@@ -11,7 +11,7 @@ import ipaddress
 import os
 import secrets
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -60,6 +60,12 @@ class Settings(BaseSettings):
     # Login rate limit: after this many failures per (user, address), exponential backoff.
     login_free_failures: Annotated[int, Field(ge=1, le=100)] = 5
     login_max_backoff_s: Annotated[float, Field(gt=0)] = 900.0
+    # ... and per client address, whatever the name (a flood of made-up names).
+    login_free_failures_per_address: Annotated[int, Field(ge=1, le=10_000)] = 20
+    # Password checks (argon2) running at once; more logins get 503 + Retry-After.
+    login_max_concurrent_checks: Annotated[int, Field(ge=1, le=16)] = 2
+    # A login form is accepted this long after it was served [s].
+    login_form_max_age_s: Annotated[float, Field(ge=10, le=86_400)] = 900.0
     # argon2id cost (argon2-cffi defaults = RFC 9106 low-memory profile).
     argon2_time_cost: Annotated[int, Field(ge=1, le=20)] = 3
     argon2_memory_kib: Annotated[int, Field(ge=1024, le=4 * 1024 * 1024)] = 65536
@@ -72,6 +78,18 @@ class Settings(BaseSettings):
     ws_queue_max: Annotated[int, Field(ge=1, le=100_000)] = 256
     ws_max_message_bytes: Annotated[int, Field(ge=256, le=1 << 20)] = 64 * 1024
     ws_max_clients: Annotated[int, Field(ge=1, le=10_000)] = 64
+    # The engine (docs/runtime.md, "The engine of serve"). "process": in a process of its
+    # own, the configuration whose figures benchmarks/RESULTS.md reports (the loop shares
+    # no GIL with uvicorn and the observers' encoding); "inline": in the web server's
+    # process (debugging, profiling; it missed deadlines with 20 observers).
+    engine_mode: Literal["process", "inline"] = "process"
+    # SCHED_FIFO priority of the loop thread (the engine process's other threads run one
+    # below); None: normal scheduling. Needs root or CAP_SYS_NICE: where refused, the
+    # engine logs a warning, asks for nice -10 and runs anyway (health shows which).
+    realtime_priority: Annotated[int, Field(ge=2, le=98)] | None = 10
+    # With >= 2 CPUs and engine_mode "process": the engine process on the last CPU, the
+    # web server (websocket encoding for every client) on the others.
+    pin_cpus: bool = True
 
     @field_validator("host")
     @classmethod
