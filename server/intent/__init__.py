@@ -8,7 +8,7 @@ Readable, pure core: ``m_step(state, tau_ext, model) -> (state, signals)``;
 
 from ._b import BController, BModel, BState, b_initial_state, b_on_features, b_step
 from ._factory import make_controller
-from ._inputs import SimulationInputError
+from ._inputs import SimulationInputError, check_inputs
 from ._m_model import EXT, FLEX, GeometryConfig, MConfig, MModel, build_m_model, default_mtu_params
 from ._m_step import MSignals, MState, MtuPairState, m_initial_state, m_step, with_input
 from ._mlp import MlpModelError, MlpWeights, stack_lags
@@ -38,6 +38,7 @@ __all__ = [
     "b_on_features",
     "b_step",
     "build_m_model",
+    "check_inputs",
     "default_mtu_params",
     "m_initial_state",
     "m_step",

@@ -7,18 +7,18 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from server.kernels import _layout as lay
-from server.kernels._rows import trajectory_from_columns
 from server.mtu import equations as eq
 
+from . import columns as lay
 from ._inputs import SimulationInputError, check_inputs
 from ._m_model import EXT, FLEX, MModel
 from ._m_step import MSignals, MState, m_initial_state, m_step, newton_failed, with_input
 from ._trajectory import Trajectory
+from .columns import trajectory_from_columns
 
 
 def signals_row(sig: MSignals, state: MState, model: MModel, out: NDArray[np.float64]) -> None:
-    """Write one readable step into the kernel's row layout (``server.kernels._layout``)."""
+    """Write one readable step into the kernel's row layout (``columns``)."""
     st = sig.step
     out[lay.O_T] = state.t_s
     for i in (EXT, FLEX):

@@ -8,12 +8,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from server.control import ForceField
-from server.intent._inputs import SimulationInputError, check_inputs
-from server.intent._m_model import MModel
-from server.intent._trajectory import Trajectory
+from server.intent import MModel, SimulationInputError, Trajectory, check_inputs
+from server.intent.columns import trajectory_from_columns
 
 from ._m_kernel import cost_m, simulate_m, simulate_m_field
-from ._rows import trajectory_from_columns
 
 
 def simulate_batch(

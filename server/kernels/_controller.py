@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from server.intent._m_model import MModel
-from server.intent._signals import StepSignals
+from server.intent import MModel, StepSignals
 from server.mtu import equations as eq
 
 from ._layout import (

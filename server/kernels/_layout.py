@@ -1,12 +1,49 @@
 """Column layouts of the compiled kernels' state and output arrays.
 
 State vector (float64, ``N_STATE``): the framework's state between steps, the
-same content as ``server.intent.MState``. Output rows (``N_OUT`` columns): every
-signal of one step, the same content as ``server.intent.Trajectory``; per-MTU
-signals take two adjacent columns (extensor, flexor).
+same content as ``server.intent.MState``. Output rows (``N_OUT``): every signal of
+one step, ``server.intent.columns`` (the column form of ``server.intent.Trajectory``).
 """
 
 from __future__ import annotations
+
+# Output rows: the column form of ``server.intent.Trajectory``, owned by server.intent
+# (its readable simulate writes them too); imported here for the kernels' modules.
+from server.intent.columns import (  # noqa: F401
+    N_OUT,
+    O_A,
+    O_D,
+    O_D_M,
+    O_D_T,
+    O_D_VIOL,
+    O_DDQ_R,
+    O_DQ_F,
+    O_DQ_R,
+    O_E,
+    O_F_CE,
+    O_F_MTU,
+    O_F_PEE,
+    O_F_SDE,
+    O_F_SEE,
+    O_FALLBACK,
+    O_K,
+    O_K_FORCE,
+    O_K_M,
+    O_K_MTU,
+    O_K_T,
+    O_K_VIOL,
+    O_L_CE,
+    O_L_MTU,
+    O_NEWTON_FAIL,
+    O_Q_F,
+    O_Q_R,
+    O_R,
+    O_T,
+    O_TAU_EXT,
+    O_TAU_F,
+    O_TAU_R,
+    O_TENDON_STRAIN,
+)
 
 # State vector.
 ST_T = 0
@@ -28,41 +65,6 @@ ST_COS_Q_R = 19
 ST_SIN_Q_F = 20
 ST_COS_Q_F = 21
 N_STATE = 22
-
-# Output columns.
-O_T = 0
-O_E = 1  # 2
-O_A = 3  # 2
-O_L_CE = 5  # 2
-O_L_MTU = 7  # 2
-O_F_CE = 9  # 2
-O_F_PEE = 11  # 2
-O_F_SEE = 13  # 2
-O_F_SDE = 15  # 2
-O_F_MTU = 17  # 2
-O_K_M = 19  # 2
-O_K_T = 21  # 2
-O_D_M = 23  # 2
-O_D_T = 25  # 2
-O_R = 27  # 2
-O_Q_R = 29
-O_DQ_R = 30
-O_DDQ_R = 31
-O_Q_F = 32
-O_DQ_F = 33
-O_TAU_R = 34
-O_K = 35
-O_K_FORCE = 36
-O_K_MTU = 37
-O_D = 38
-O_TAU_F = 39
-O_TAU_EXT = 40
-O_K_VIOL = 41
-O_D_VIOL = 42
-O_FALLBACK = 43
-O_NEWTON_FAIL = 44
-O_TENDON_STRAIN = 45  # 2: (l_MTU - l_CE - l_see0) / l_see0
-N_OUT = 47
 
 # Options vector (``MModel.options()``).
 OPT_DT = 0

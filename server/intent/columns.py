@@ -1,8 +1,11 @@
-"""Step outputs (layout ``_layout.O_*``) to a ``Trajectory``: shared by both paths.
+"""The column form of a ``Trajectory``: every signal of one step as one row of an
+(N_OUT, n) float64 array, signal-major (one contiguous row per signal), and its
+conversion to a ``Trajectory`` of views.
 
-Both paths write their outputs signal-major, an (N_OUT, n) array with one contiguous
-row per signal, so that the trajectory's arrays are views of it (no copy: splitting a
-step-major (n, N_OUT) array into columns cost ~40 % of a compiled simulation).
+Both paths of method M write it: the readable ``simulate`` of this package and the
+compiled kernels of ``server.kernels`` (which import these constants). Per-MTU
+signals take two adjacent rows (extensor, flexor). Splitting a step-major (n, N_OUT)
+array into columns cost ~40 % of a compiled simulation, hence this layout.
 """
 
 from __future__ import annotations
@@ -10,41 +13,42 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from server.intent._trajectory import Trajectory
+from ._trajectory import Trajectory
 
-from ._layout import (
-    O_A,
-    O_D,
-    O_D_M,
-    O_D_T,
-    O_D_VIOL,
-    O_DDQ_R,
-    O_DQ_F,
-    O_DQ_R,
-    O_E,
-    O_F_CE,
-    O_F_MTU,
-    O_F_PEE,
-    O_F_SDE,
-    O_F_SEE,
-    O_FALLBACK,
-    O_K,
-    O_K_FORCE,
-    O_K_M,
-    O_K_MTU,
-    O_K_T,
-    O_K_VIOL,
-    O_L_CE,
-    O_L_MTU,
-    O_NEWTON_FAIL,
-    O_Q_F,
-    O_Q_R,
-    O_R,
-    O_T,
-    O_TAU_EXT,
-    O_TAU_F,
-    O_TAU_R,
-)
+# Output rows (one per signal; per-MTU signals take two).
+O_T = 0
+O_E = 1  # 2
+O_A = 3  # 2
+O_L_CE = 5  # 2
+O_L_MTU = 7  # 2
+O_F_CE = 9  # 2
+O_F_PEE = 11  # 2
+O_F_SEE = 13  # 2
+O_F_SDE = 15  # 2
+O_F_MTU = 17  # 2
+O_K_M = 19  # 2
+O_K_T = 21  # 2
+O_D_M = 23  # 2
+O_D_T = 25  # 2
+O_R = 27  # 2
+O_Q_R = 29
+O_DQ_R = 30
+O_DDQ_R = 31
+O_Q_F = 32
+O_DQ_F = 33
+O_TAU_R = 34
+O_K = 35
+O_K_FORCE = 36
+O_K_MTU = 37
+O_D = 38
+O_TAU_F = 39
+O_TAU_EXT = 40
+O_K_VIOL = 41
+O_D_VIOL = 42
+O_FALLBACK = 43
+O_NEWTON_FAIL = 44
+O_TENDON_STRAIN = 45  # 2: (l_MTU - l_CE - l_see0) / l_see0
+N_OUT = 47
 
 
 def trajectory_from_columns(out: NDArray[np.float64]) -> Trajectory:
