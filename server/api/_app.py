@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import RedirectResponse, Response
 from fastapi.staticfiles import StaticFiles
 from starlette.concurrency import run_in_threadpool
@@ -38,6 +39,7 @@ from server.api import (
 )
 from server.api._deps import LinkInvalidError, LoginRequiredError, link_for
 from server.api._hub import Hub
+from server.api._jsonsafe import FiniteJsonMiddleware, json_response, validation_error_body
 from server.api._security import BodyLimitMiddleware, SecurityHeadersMiddleware
 from server.api._services import Services, build_services
 from server.api._settings import Settings
@@ -122,6 +124,11 @@ def create_app(
         path = request.url.path
         return RedirectResponse(f"/login?next={path}", status_code=303)
 
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(request: Request, exc: RequestValidationError) -> Response:
+        # FastAPI's default handler fails (500) on an error holding NaN: strict JSON here.
+        return json_response(validation_error_body(exc.errors()), status_code=422)
+
     @app.exception_handler(LinkInvalidError)
     async def _link_invalid(request: Request, exc: LinkInvalidError) -> Response:
         return svc.templates.TemplateResponse(
@@ -145,6 +152,7 @@ def create_app(
     _mount_viser_relay(app, svc)
     static = Path(settings.web_dir) / "static"
     app.mount("/static", StaticFiles(directory=str(static)), name="static")
+    app.add_middleware(FiniteJsonMiddleware)  # inside the body limit: reads the body whole
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     app.add_middleware(SecurityHeadersMiddleware, hsts=settings.tls)
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=_allowed_hosts(settings))

@@ -18,12 +18,12 @@ Observers send nothing but ``pong``/``ping``.
 
 from __future__ import annotations
 
-import json
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from server.acquisition.keyboard import VirtualEmgInput
+from server.api._jsonsafe import NonFiniteNumberError, loads_finite
 from server.runtime.commands import Role
 
 MsgId = Annotated[int, Field(ge=0, lt=2**53)] | Annotated[str, Field(max_length=64)] | None
@@ -100,7 +100,9 @@ def parse_inbound(text: str | bytes, role: Role, max_bytes: int) -> BaseModel:
     if size > max_bytes:
         raise InboundError("too_large", f"message of {size} bytes exceeds {max_bytes} bytes")
     try:
-        data = json.loads(text)
+        data = loads_finite(text)
+    except NonFiniteNumberError as exc:  # NaN/Infinity: JSON has no such numbers
+        raise InboundError("invalid", str(exc)) from None
     except (ValueError, UnicodeDecodeError, RecursionError):
         raise InboundError("malformed", "message is not valid JSON") from None
     if not isinstance(data, dict) or not isinstance(data.get("type"), str):
