@@ -20,7 +20,7 @@ WARMUP_S = 3.0
 
 def controller_factory(model: dict) -> Any:
     """The live controllers the server uses (method M compiled, method B)."""
-    from server.intent import make_controller
+    from server.modelfile import make_controller
 
     return make_controller(model)
 

@@ -1,8 +1,8 @@
 """The live server's engine with its seams filled from the other packages.
 
 - ``controller_factory``: a stored model document -> the live controller of method M
-  or B (``server.intent.make_controller``, which reads ``server.training``'s model
-  JSON);
+  or B (``server.modelfile.make_controller``, which reads the model files
+  ``server.training`` writes);
 - ``trainer``: :class:`ProtocolTrainer`, i.e. ``server.training.SessionTrainer``
   with the settings of the session's own protocol (``[training]``: evaluations,
   temperature, MLP, split), not fixed ones;
@@ -66,7 +66,7 @@ class ProtocolTrainer:
 def engine_seams() -> dict[str, Any]:
     """Keyword arguments for ``Engine(...)``: the seams that can be filled here."""
     seams: dict[str, Any] = {}
-    from server.intent import make_controller
+    from server.modelfile import make_controller
 
     seams["controller_factory"] = make_controller
     try:

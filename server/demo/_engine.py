@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from server.intent import make_controller
+from server.modelfile import make_controller
 from server.runtime import CommandResult, Engine, FakeClock, Role, parse_command
 
 

@@ -7,7 +7,6 @@ Readable, pure core: ``m_step(state, tau_ext, model) -> (state, signals)``;
 """
 
 from ._b import BController, BModel, BState, b_initial_state, b_on_features, b_step
-from ._factory import make_controller
 from ._inputs import SimulationInputError, check_inputs
 from ._m_model import EXT, FLEX, GeometryConfig, MConfig, MModel, build_m_model, default_mtu_params
 from ._m_step import MSignals, MState, MtuPairState, m_initial_state, m_step, with_input
@@ -42,7 +41,6 @@ __all__ = [
     "default_mtu_params",
     "m_initial_state",
     "m_step",
-    "make_controller",
     "simulate",
     "stack_lags",
     "with_input",

@@ -5,7 +5,7 @@ The engine codes against ``IntentControllerLike``: ``reset(q0_rad)``,
 ``step(tau_ext_nm) -> StepSignals`` advancing the simulation (intent model,
 controller and plant) by one fixed 1 ms step. ``controller_factory(model_json)``
 builds one from a stored model's JSON; the default one defers to
-``server.intent.make_controller`` once that exists.
+``server.modelfile.make_controller``.
 """
 
 from __future__ import annotations
@@ -50,11 +50,11 @@ class ControllerUnavailableError(RuntimeError):
 
 
 def default_controller_factory(model_json: dict[str, Any]) -> IntentControllerLike:
-    """``server.intent.make_controller(model_json)``; a clear error while it does not exist."""
+    """``server.modelfile.make_controller(model_json)``; a clear error if it cannot be imported."""
     try:
-        from server.intent import make_controller  # type: ignore[attr-defined]
+        from server.modelfile import make_controller
     except ImportError as exc:
         raise ControllerUnavailableError(
-            "server.intent.make_controller is not available; pass controller_factory to Engine"
+            "server.modelfile.make_controller is not available; pass controller_factory to Engine"
         ) from exc
     return make_controller(model_json)

@@ -9,18 +9,29 @@ baseline B (MLP + PD), and their offline evaluation (DESIGN §3.7-§3.8).
 - B: :func:`train_b` with :class:`BSettings` (sklearn MLP exported to JSON);
 - evaluation: :func:`predict_m`, :func:`predict_b`, :func:`summarize`,
   :func:`trivial_rmse`;
-- model files: :func:`write_model`, :func:`read_model`, :func:`load_m`, :func:`load_b`;
+- model files: :func:`write_model`, :func:`read_model`, :func:`load_m`, :func:`load_b`
+  (re-exported from ``server.modelfile``, where the format lives);
 - :class:`SessionTrainer`: the runtime's ``Trainer`` port; :func:`training_settings`:
   M and B settings from a protocol's ``[training]`` section.
 
 See docs/training.md.
 """
 
+from server.modelfile import (
+    ModelFileError,
+    dumps,
+    load_b,
+    load_m,
+    read_model,
+    versions,
+    write_model,
+)
+
 from ._anneal import AnnealOutcome, AnnealSettings, anneal
 from ._chains import ChainsOutcome, anneal_chains
 from ._cost import REJECT_COST_RAD, CostParts, MObjective, Penalties, best_width_excess
 from ._dataset import TrainingDataset, TrialRows, dataset_hash, load_dataset
-from ._errors import DatasetError, ModelFileError, TrainingCancelled, TrainingSettingsError
+from ._errors import DatasetError, TrainingCancelled, TrainingSettingsError
 from ._evaluate import (
     TrialPrediction,
     controller_response,
@@ -31,7 +42,6 @@ from ._evaluate import (
     summarize,
     trivial_rmse,
 )
-from ._model_file import dumps, load_b, load_m, read_model, versions, write_model
 from ._progress import Progress, ProgressFn, TextProgressBar
 from ._protocol_settings import training_settings
 from ._space import F_ECCENTRIC_MIN, ParameterSpace, parameter_space

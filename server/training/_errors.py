@@ -11,9 +11,5 @@ class TrainingSettingsError(ValueError):
     """Training settings or bounds that cannot be used (the message names the field)."""
 
 
-class ModelFileError(ValueError):
-    """A malformed trained-model file (the message names the file and the field)."""
-
-
 class TrainingCancelled(RuntimeError):  # noqa: N818 - reads as what happened
     """The progress callback asked the training to stop."""

@@ -136,14 +136,14 @@ def train_b(
     *,
     clock: Any = None,
 ) -> dict[str, Any]:
-    """Train B; returns the model document (see ``_model_file``), evaluated with the PD
+    """Train B; returns the model document (see ``server.modelfile``), evaluated with the PD
     controller and the plant on the training and validation trials."""
     import time
 
     from server.features import default_channels
+    from server.modelfile import FORMAT_VERSION, b_model_from, versions
 
     from ._evaluate import predict_b, summarize
-    from ._model_file import FORMAT_VERSION, b_model_from, versions
 
     clock = clock or time.perf_counter
     s = settings or BSettings()

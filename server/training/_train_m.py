@@ -3,7 +3,7 @@
 Cost: RMSE between the framework's q_f (``signal="q_f"``, the paper) or q_r (the
 ablation) and the measured angle over the training trials, plus the constraint
 penalties of ``_cost``; optimiser: ``_anneal``. The result is a JSON document whose
-``config`` is the trained ``MConfig`` (see ``_model_file``).
+``config`` is the trained ``MConfig`` (see ``server.modelfile``).
 """
 
 from __future__ import annotations
@@ -16,13 +16,13 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from server.features import default_channels
 from server.intent import MConfig, build_m_model
+from server.modelfile import FORMAT_VERSION, versions
 from server.protocol import MtuBounds, MtuStart
 
 from ._anneal import TUNED, AnnealSettings
 from ._chains import anneal_chains, chain_budgets
 from ._cost import REJECT_COST_RAD, MObjective, Penalties, Signal
 from ._dataset import TrainingDataset, TrialRows
-from ._model_file import FORMAT_VERSION, versions
 from ._progress import ProgressFn
 from ._space import parameter_space
 from ._start import start_coordinates

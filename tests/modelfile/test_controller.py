@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from server.intent import BController, MConfig, build_m_model, make_controller
+from server.intent import BController, MConfig, build_m_model
 from server.kernels import MController, simulate_batch
+from server.modelfile import make_controller
 
 NORMALIZER = {"max_per_channel": [1.0] * 8}
 

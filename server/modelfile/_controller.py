@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from ._signals import IntentController
+from server.intent import BController, IntentController
+
+from ._load import load_b, load_m
 
 
 def make_controller(model_json: dict[str, Any], q0_rad: float = 0.0) -> IntentController:
@@ -13,13 +15,9 @@ def make_controller(model_json: dict[str, Any], q0_rad: float = 0.0) -> IntentCo
     compiled ``MController``; ``{"method": "B", "mlp": ..., ...}`` the ``BController``.
     Raises ``ValueError`` naming the field for a malformed model (nothing is run).
     """
-    # Imported here: the model-file format belongs to server.training, which itself
-    # depends on this package.
-    from server.training._model_file import load_b, load_m
-
     method = model_json.get("method") if isinstance(model_json, dict) else None
     if method == "M":
-        from server.kernels import MController
+        from server.kernels import MController  # numba-compiled: imported when needed
 
         model, _ = load_m(model_json)
         channels = model_json.get("channels", [3, 7])
@@ -31,8 +29,6 @@ def make_controller(model_json: dict[str, Any], q0_rad: float = 0.0) -> IntentCo
             raise ValueError(f"model: channels: expected two channel indices, got {channels!r}")
         return MController(model, channels=(int(channels[0]), int(channels[1])), q0_rad=q0_rad)
     if method == "B":
-        from ._b import BController
-
         model_b, _ = load_b(model_json)
         return BController(model_b, q0_rad=q0_rad)
     raise ValueError(f"model: method: expected 'M' or 'B', got {method!r}")

@@ -1,18 +1,15 @@
-"""Trained-model files: JSON only (no pickle), so loading a file can never execute code.
+"""The models of a trained-model file's JSON: method M's ``MModel`` and method B's
+``BModel``, each with the normaliser it was trained with.
 
 Shapes: ``{"method": "M", "config": MConfig, "normalizer": ..., "channels": [3, 7],
-...}`` (``server.intent._io.load_m_config`` reads these too) and ``{"method": "B",
+...}`` (``server.intent``'s ``load_m_config`` reads these too) and ``{"method": "B",
 "mlp": MlpWeights.to_dict(), "gains": PdGains, "controller": {...}, "normalizer": ...,
-"channels": [0..7], ...}``. Written with sorted keys and a fixed layout, so the same
-training gives the same bytes except ``wall_time_s``.
+"channels": [0..7], ...}``. Only numbers are parsed: nothing in a file is run.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import platform
-from pathlib import Path
 from typing import Any
 
 from pydantic import ValidationError
@@ -23,72 +20,6 @@ from server.features import Normalizer
 from server.intent import BModel, MConfig, MlpModelError, MlpWeights, MModel, build_m_model
 
 from ._errors import ModelFileError
-
-FORMAT_VERSION = 1
-
-
-def versions() -> dict[str, str]:
-    """Versions of the packages a training result depends on."""
-    import numba
-    import numpy
-    import pydantic
-    import scipy
-    import sklearn
-
-    from server import __version__
-
-    return {
-        "impedance_lab": __version__,
-        "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "scipy": scipy.__version__,
-        "numba": numba.__version__,
-        "scikit_learn": sklearn.__version__,
-        "pydantic": pydantic.__version__,
-    }
-
-
-def jsonable(v: Any) -> Any:
-    """Plain JSON values: tuples -> lists, numpy scalars -> floats, non-finite -> None."""
-    if isinstance(v, dict):
-        return {str(k): jsonable(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [jsonable(x) for x in v]
-    if hasattr(v, "tolist") and not isinstance(v, str | bytes):
-        return jsonable(v.tolist())
-    if isinstance(v, bool) or v is None or isinstance(v, str | int):
-        return v
-    if isinstance(v, float):
-        return v if math.isfinite(v) else None
-    raise TypeError(f"not JSON-able: {type(v).__name__}")
-
-
-def dumps(doc: dict[str, Any]) -> str:
-    return json.dumps(jsonable(doc), sort_keys=True, indent=1, allow_nan=False) + "\n"
-
-
-def write_model(doc: dict[str, Any], path: str | Path) -> Path:
-    """Write atomically (``.partial`` then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
-    tmp.write_text(dumps(doc))
-    tmp.replace(path)
-    return path
-
-
-def read_model(path: str | Path) -> dict[str, Any]:
-    """Parse a model file and check its method; ModelFileError names the file."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ModelFileError(f"{path}: no such model file") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ModelFileError(f"{path}: not a JSON model file ({exc})") from None
-    if not isinstance(doc, dict) or doc.get("method") not in ("M", "B"):
-        raise ModelFileError(f"{path}: method: expected 'M' or 'B'")
-    return doc
 
 
 def _normalizer(doc: dict[str, Any], where: str) -> Normalizer:
