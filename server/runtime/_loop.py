@@ -167,7 +167,15 @@ class LoopRunner:
 
         def body() -> None:
             if realtime_priority is not None:
-                self.realtime = _try_realtime(realtime_priority)
+                self.realtime = try_realtime(realtime_priority)
+                if not self.realtime.startswith("SCHED_FIFO"):
+                    _log.warning(
+                        "the loop thread did not get real-time scheduling (%s): on a loaded"
+                        " machine it may miss deadlines; run as root, give the interpreter"
+                        " CAP_SYS_NICE or an rtprio limit (ulimit -r), or set"
+                        " realtime_priority to None to silence this",
+                        self.realtime,
+                    )
             self.run()
 
         self._thread = threading.Thread(target=body, name=self._name, daemon=True)
@@ -210,10 +218,18 @@ class LoopRunner:
         self.recent_misses.clear()
 
 
-def _try_realtime(priority: int) -> str:
-    """SCHED_FIFO for the calling thread; returns what happened (for the record)."""
+def try_realtime(priority: int) -> str:
+    """SCHED_FIFO for the calling thread (and the threads it starts later); returns what
+    happened, for the record. Where that is refused, the thread asks for nice -10 (a
+    smaller advantage that some systems grant through RLIMIT_NICE)."""
     try:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
     except (AttributeError, OSError) as exc:
-        return f"not granted: {exc}"
-    return f"SCHED_FIFO priority {priority}"
+        fifo_error = exc
+    else:
+        return f"SCHED_FIFO priority {priority}"
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)  # on Linux: the calling thread
+    except (AttributeError, OSError):
+        return f"not granted: {fifo_error}; normal scheduling"
+    return f"not granted: {fifo_error}; nice -10 instead"

@@ -10,6 +10,8 @@ port does not change.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import threading
 import time
 from collections import deque
@@ -93,6 +95,11 @@ class TrainingJob:
 
 def _train_in_child(trainer: Trainer, method: str, dataset: Any, q: Any) -> None:
     """Child side of ProcessTrainer: progress and the result go back through ``q``."""
+    # Started from the engine process, this process inherits its real-time scheduling;
+    # CPU-bound training at that priority would starve the web server and the browsers.
+    with contextlib.suppress(AttributeError, OSError):
+        if os.sched_getscheduler(0) != os.SCHED_OTHER:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
     try:
         model = trainer.train(method, dataset, lambda info: q.put(("progress", dict(info))))
         q.put(("done", model))

@@ -20,107 +20,33 @@ measured, tick compute p99 2.8-3.9 ms and missed deadlines in-process, against t
 
 from __future__ import annotations
 
-import importlib
 import logging
 import multiprocessing as mp
+import queue as queue_mod
+import signal
 import threading
-import traceback
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from datetime import UTC, datetime
+from multiprocessing.connection import wait as wait_for_objects
 from pathlib import Path
 from typing import Any
 
+from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._config import EngineConfig
-from server.runtime._loop import _try_realtime
-from server.runtime.commands import Command, CommandResult, Role, is_allowed
-from server.runtime.ports import Publisher, Scene
-from server.storage import Answer, DuplicateAnswerError
+from server.runtime._engine_child import SCENE_TOPIC, child_main, default_engine
+from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
+from server.runtime.ports import JsonObject, Publisher, Scene, SessionSummary, StatsReport
+from server.storage import Answer, DataRoot, DuplicateAnswerError
 
 _log = logging.getLogger(__name__)
 _CALL_TIMEOUT_S = 60.0
-_SCENE = "_scene"
+_START_TIMEOUT_S = 120.0
+
+__all__ = ["EngineProcess", "EngineProcessError", "default_engine"]
 
 
 class EngineProcessError(RuntimeError):
     """The engine process is not running or did not answer."""
-
-
-def _resolve(path: str) -> Any:
-    module, _, name = path.partition(":")
-    if not module or not name:
-        raise ValueError(f"factory: expected 'module:function', got {path!r}")
-    return getattr(importlib.import_module(module), name)
-
-
-def default_engine(config: Any, data_root: Any, publisher: Any, scene: Any, **kwargs: Any) -> Any:
-    """The plain Engine on the real clock (no controller factory or trainer wired)."""
-    from server.runtime.engine import Engine
-
-    return Engine(config, data_root, publisher, scene=scene, **kwargs)
-
-
-class _QueuePublisher:
-    def __init__(self, q: Any, topic_prefix: str = "") -> None:
-        self.q = q
-        self.errors = 0
-
-    def publish(self, topic: str, payload: dict) -> None:
-        try:
-            self.q.put_nowait((topic, payload))
-        except Exception:
-            self.errors += 1
-
-
-class _QueueScene:
-    def __init__(self, q: Any) -> None:
-        self.q = q
-
-    def update(self, **payload: Any) -> None:
-        self.q.put_nowait((_SCENE, payload))
-
-
-def _child_main(conn: Any, q: Any, factory: str, config: Any, data_root: str, kw: dict) -> None:
-    """Entry point of the engine process: build, start, serve calls until "stop"."""
-    try:
-        prio = getattr(config, "realtime_priority", None)
-        if prio is not None:
-            # Every thread of this process (reader, pump, writer, queue feeder) inherits
-            # SCHED_FIFO one below the loop: a helper that holds the GIL is then never
-            # descheduled by ordinary processes while the loop waits for it (priority
-            # inversion through the GIL, measured as 4-20 ms late wake-ups).
-            _try_realtime(max(1, int(prio) - 1))
-        scene = _QueueScene(q) if kw.pop("_with_scene", False) else None
-        engine = _resolve(factory)(config, Path(data_root), _QueuePublisher(q), scene, **kw)
-        engine.start()
-    except Exception:
-        conn.send(("error", "RuntimeError", traceback.format_exc()))
-        return
-    conn.send(("ok", None))
-    while True:
-        try:
-            name, args = conn.recv()
-        except (EOFError, OSError):
-            name, args = "stop", ()
-        if name == "stop":
-            try:
-                engine.stop()
-            finally:
-                q.put((None, None))  # tells the reader thread to end
-                conn.send(("ok", None))
-            return
-        try:
-            if name == "call":  # a function "module:function"(engine, *args), for tools
-                func, *rest = args
-                result = _resolve(func)(engine, *rest)
-            elif name == "handle":
-                from server.runtime.commands import parse_command
-
-                cmd, role = args
-                result = engine.handle(parse_command(cmd), role).model_dump(mode="json")
-            else:
-                result = getattr(engine, name)(*args)
-            conn.send(("ok", result))
-        except Exception as exc:
-            conn.send(("error", type(exc).__name__, str(exc)))
 
 
 class EngineProcess:
@@ -136,6 +62,7 @@ class EngineProcess:
         *,
         factory: str = "server.runtime.process:default_engine",
         factory_kwargs: dict[str, Any] | None = None,
+        cpus: Sequence[int] | None = None,
     ) -> None:
         if clock is not None:
             raise ValueError("clock: the engine process always runs on the real clock")
@@ -146,12 +73,23 @@ class EngineProcess:
         self.scene = scene
         self.factory = factory
         self.factory_kwargs = dict(factory_kwargs or {})
+        self.cpus = None if cpus is None else tuple(int(c) for c in cpus)
         self._ctx = mp.get_context("spawn")
         self._lock = threading.Lock()
+        self._restart_lock = threading.Lock()
         self._proc: Any = None
         self._conn: Any = None
         self._queue: Any = None
         self._reader: threading.Thread | None = None
+        self._watcher: threading.Thread | None = None
+        # Each started process is a generation; the relay and the watcher of an older
+        # one end by themselves (a killed child may leave its queue half written).
+        self._gen = 0
+        self._stopping = False
+        self.death: dict[str, Any] | None = None  # how the last process died, if it did
+        self.open_session_id: str | None = None  # the session to reopen after a death
+        self.deaths = 0
+        self.restarts = 0
         self.relayed = 0
         self.relay_errors = 0
 
@@ -161,25 +99,43 @@ class EngineProcess:
         """Spawn the engine process and wait until its loop runs (idempotent)."""
         if self._proc is not None and self._proc.is_alive():
             return
+        self._stopping = False
+        self._gen += 1
+        gen = self._gen
         parent, child = self._ctx.Pipe()
-        self._queue = self._ctx.Queue()
-        kw = {**self.factory_kwargs, "_with_scene": self.scene is not None}
-        self._proc = self._ctx.Process(
-            target=_child_main,
-            args=(child, self._queue, self.factory, self.config, str(self.data_root_path), kw),
+        q = self._ctx.Queue()
+        kw = {**self.factory_kwargs, "_with_scene": self.scene is not None, "_cpus": self.cpus}
+        proc = self._ctx.Process(
+            target=child_main,
+            args=(child, q, self.factory, self.config, str(self.data_root_path), kw),
             name="impedance-engine",
-            daemon=True,
+            daemon=True,  # the child clears its own flag (see child_main)
         )
-        self._proc.start()
-        self._conn = parent
-        self._reader = threading.Thread(target=self._relay, name="engine-relay", daemon=True)
+        proc.start()
+        child.close()  # only the child holds its end: a dead child is an EOF here
+        self._proc, self._conn, self._queue = proc, parent, q
+        self.death = None
+        self._reader = threading.Thread(
+            target=self._relay, args=(gen, q), name="engine-relay", daemon=True
+        )
         self._reader.start()
-        self._reply(timeout_s=120.0)
+        try:
+            self._reply(timeout_s=_START_TIMEOUT_S)
+        except EngineProcessError:
+            self._stopping = True
+            proc.kill()
+            proc.join(5.0)
+            raise
+        self._watcher = threading.Thread(
+            target=self._watch, args=(gen, proc), name="engine-watch", daemon=True
+        )
+        self._watcher.start()
 
     def stop(self) -> None:
         """Stop the engine (it closes the open session) and wait for the process."""
         if self._proc is None:
             return
+        self._stopping = True
         try:
             if self._proc.is_alive():
                 self._call("stop")
@@ -189,39 +145,151 @@ class EngineProcess:
         if self._proc.is_alive():
             self._proc.terminate()
             self._proc.join(5.0)
-        if self._reader is not None:
-            self._reader.join(5.0)
-        self._proc = self._conn = self._reader = None
+        self._gen += 1  # ends the relay even if the child never said goodbye
+        for th in (self._reader, self._watcher):
+            if th is not None and th is not threading.current_thread():
+                th.join(5.0)
+        self._proc = self._conn = self._reader = self._watcher = None
 
     @property
     def running(self) -> bool:
         return self._proc is not None and self._proc.is_alive()
 
-    def _relay(self) -> None:
-        q = self._queue
-        while True:
+    @property
+    def pid(self) -> int | None:
+        """The engine process's id (None before the first start)."""
+        return None if self._proc is None else self._proc.pid
+
+    def _relay(self, gen: int, q: Any) -> None:
+        while gen == self._gen:
             try:
-                topic, payload = q.get()
-            except (EOFError, OSError):
+                topic, payload = q.get(timeout=0.5)
+            except queue_mod.Empty:
+                continue
+            except (EOFError, OSError, ValueError):
                 return
             if topic is None:
                 return
             try:
-                if topic == _SCENE:
+                if topic == SCENE_TOPIC:
                     if self.scene is not None:
                         self.scene.update(**payload)
                 else:
+                    if topic == "health":
+                        payload = {**payload, **self._process_facts()}
                     self.publisher.publish(topic, payload)
                 self.relayed += 1
             except Exception:
                 self.relay_errors += 1
 
+    # ----- death and restart ------------------------------------------------------------
+
+    def _process_facts(self) -> dict[str, Any]:
+        return {"engine_mode": "process", "pid": self.pid, "restarts": self.restarts}
+
+    def _watch(self, gen: int, proc: Any) -> None:
+        """Wait for the process to end; an end nobody asked for is reported at once."""
+        wait_for_objects([proc.sentinel])
+        proc.join(5.0)  # reaps it, so exitcode is known
+        if self._stopping or gen != self._gen:
+            return
+        code = proc.exitcode
+        if code is not None and code < 0:
+            try:
+                how = f"killed by {signal.Signals(-code).name}"
+            except ValueError:
+                how = f"killed by signal {-code}"
+        else:
+            how = f"exited with code {code}"
+        self.deaths += 1
+        self.death = {
+            "pid": proc.pid,
+            "exitcode": code,
+            "at_utc": datetime.now(UTC).isoformat(timespec="seconds"),
+            "message": f"the engine process (pid {proc.pid}) {how}",
+            "session_id": self.open_session_id,
+        }
+        _log.error("%s; stored data are kept, restart the engine from the dashboard", how)
+        fault = {
+            "kind": "fault",
+            "fault": "engine",
+            "t_s": None,
+            "session_id": self.open_session_id,
+            "message": f"{self.death['message']}: the live loop stopped; stored data are"
+            " kept; restart the engine to reopen the session",
+            "count": self.deaths,
+            "since_last": 1,
+        }
+        for topic, payload in (("events", fault), ("health", self.down_health())):
+            try:
+                self.publisher.publish(topic, payload)
+            except Exception:
+                self.relay_errors += 1
+
+    def down_health(self) -> dict[str, Any]:
+        """The ``health`` payload while the engine process is not running."""
+        death = self.death or {}
+        return {
+            "state": "down",
+            "level": "bad",
+            "t_s": None,
+            "window_s": 0.0,
+            "ticks": 0,
+            "tick_p99_s": None,
+            "lateness_p99_s": None,
+            "missed_deadlines": None,
+            "overruns": None,
+            "tick_errors": None,
+            "scheduling": None,
+            "cpus": list(self.cpus or ()),
+            "engine_mode": "process",
+            "pid": death.get("pid"),
+            "restarts": self.restarts,
+            "exitcode": death.get("exitcode"),
+            "can_restart": True,
+            "message": death.get("message", "the engine process is not running"),
+        }
+
+    def restart(self) -> CommandResult:
+        """Start a new engine process and reopen the session that was open (after a death,
+        or to replace a running engine: that one is stopped cleanly first). The reopened
+        session records an ``engine_restarted`` event with the cause."""
+        with self._restart_lock:
+            death, sid = self.death, self.open_session_id
+            if self.running:
+                self.stop()
+            try:
+                self.start()
+            except EngineProcessError as exc:
+                return CommandResult(ok=False, message=f"the engine did not start: {exc}")
+            self.restarts += 1
+            if sid is None:
+                return CommandResult(ok=True, message="engine restarted; no session was open")
+            res = self.handle(
+                parse_command({"type": "open_session", "session_id": sid}), Role.CLINICIAN
+            )
+            if not res.ok:
+                return CommandResult(
+                    ok=False, message=f"engine restarted; session {sid}: {res.message}"
+                )
+            cause = "restart requested" if death is None else death["message"]
+            self.call(
+                "server.runtime._engine_child:record_restart",
+                {"cause": cause, "exitcode": None if death is None else death["exitcode"]},
+            )
+            return CommandResult(
+                ok=True, message=f"engine restarted; session {sid} reopened", data=res.data
+            )
+
     # ----- calls ------------------------------------------------------------------------
 
     def _reply(self, timeout_s: float = _CALL_TIMEOUT_S) -> Any:
-        if not self._conn.poll(timeout_s):
-            raise EngineProcessError(f"the engine process did not answer within {timeout_s} s")
-        status, *rest = self._conn.recv()
+        try:
+            if not self._conn.poll(timeout_s):
+                raise EngineProcessError(f"the engine process did not answer within {timeout_s} s")
+            status, *rest = self._conn.recv()
+        except (EOFError, OSError) as exc:
+            raise EngineProcessError(f"the engine process is gone: {exc!r}") from None
         if status == "ok":
             return rest[0]
         kind, message = rest
@@ -250,18 +318,52 @@ class EngineProcess:
             out = self._call("handle", command.model_dump(mode="json"), str(Role(role).value))
         except (EngineProcessError, ValueError, OSError) as exc:
             return CommandResult(ok=False, message=str(exc))
-        return CommandResult(**out)
+        result = CommandResult(**out)
+        sid = result.data.get("session_id") if result.ok and result.data else None
+        if isinstance(sid, str):
+            self.open_session_id = sid
+        return result
 
-    def snapshot(self, session_id: str | None = None) -> dict:
-        return self._call("snapshot", session_id)
+    def snapshot(self, session_id: str | None = None) -> JsonObject:
+        """The engine's snapshot; while the process is down, an idle one whose
+        ``health`` says so (the dashboard keeps working and offers the restart)."""
+        if not self.running:
+            return {
+                "open": False, "session_id": session_id, "phase": "idle", "loop": {},
+                "health": self.down_health(),
+            }  # fmt: skip
+        try:
+            snap = self._call("snapshot", session_id)
+        except EngineProcessError:  # died during the call: the watcher reports it
+            return {
+                "open": False, "session_id": session_id, "phase": "idle", "loop": {},
+                "health": self.down_health(),
+            }  # fmt: skip
+        if isinstance(snap.get("health"), dict):
+            snap["health"] = {**snap["health"], **self._process_facts()}
+        out: JsonObject = snap
+        return out
 
-    def sessions(self) -> list[dict]:
-        return self._call("sessions")
+    def sessions(self) -> list[SessionSummary]:
+        """Every session under the data root; read here while the process is down."""
+        if not self.running:
+            return [
+                SessionSummary(
+                    session_id=info.session_id,
+                    participant_code=info.participant_code,
+                    created_utc=info.created_utc,
+                )
+                for info in DataRoot(self.data_root_path).list_sessions()
+            ]
+        return [SessionSummary.model_validate(s) for s in self._call("sessions")]
 
-    def virtual_input(self, session_id: str, msg: Any) -> bool:
-        if not isinstance(msg, dict | str | bytes):
-            msg = msg.model_dump() if hasattr(msg, "model_dump") else dict(msg)
-        return self._call("virtual_input", session_id, msg)
+    def virtual_input(
+        self, session_id: str, msg: VirtualEmgInput | Mapping[str, object] | str | bytes
+    ) -> bool:
+        data = msg.model_dump() if isinstance(msg, VirtualEmgInput) else msg
+        if isinstance(data, Mapping):
+            data = dict(data)
+        return bool(self._call("virtual_input", session_id, data))
 
     def store_answers(self, session_id: str, answers: Sequence[Answer]) -> int:
         """``Engine.store_answers`` in the engine process (its writer owns the open
@@ -277,8 +379,14 @@ class EngineProcess:
             return CommandResult(ok=False, message=str(exc))
         return out if isinstance(out, CommandResult) else CommandResult(**out)
 
-    def stats(self) -> dict:
-        return {**self._call("stats"), "relayed": self.relayed, "relay_errors": self.relay_errors}
+    def stats(self) -> StatsReport:
+        own = {"relayed": self.relayed, "relay_errors": self.relay_errors, "deaths": self.deaths}
+        if not self.running:
+            return {"loop": {}, "health": self.down_health(), **own}
+        out = self._call("stats")
+        if isinstance(out.get("health"), dict):
+            out["health"] = {**out["health"], **self._process_facts()}
+        return {**out, **own}
 
     def call(self, func: str, *args: Any) -> Any:
         """Run ``func(engine, *args)`` in the engine process (``"module:function"``; the

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import os
+import select
+import signal
 import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -64,3 +68,112 @@ def test_engine_process_round_trip(tmp_path: Path) -> None:
     assert [a.item_id for a in stored] == ["Q0", "Q1"]
     res = ep.handle(parse_command({"type": "pause"}), Role.CLINICIAN)
     assert not res.ok and "not running" in res.message
+
+
+class _Watch:
+    """Records what the engine process publishes; events to wait on (no sleeping)."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.frames = 0
+        self.events: list[dict] = []
+        self.health: list[dict] = []
+
+    def publish(self, topic: str, payload: dict) -> None:
+        with self.cond:
+            if topic == "state":
+                self.frames += 1
+            elif topic == "events":
+                self.events.append(payload)
+            elif topic == "health":
+                self.health.append(payload)
+            self.cond.notify_all()
+
+    def wait(self, predicate: Any, timeout_s: float = 60.0) -> bool:
+        with self.cond:
+            return self.cond.wait_for(predicate, timeout_s)
+
+
+def _rows(root: Path, sid: str) -> dict[str, Any]:
+    store = DataRoot(root).open_session(sid)
+    return {
+        "emg": store.stream_rows("emg"),
+        "state": store.stream_rows("state"),
+        "events": [(e.kind, e.t_s) for e in store.events()],
+        "answers": [(a.item_id, a.value) for a in store.answers()],
+        "integrity": store.integrity_check(),
+    }
+
+
+@pytest.mark.slow
+def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
+    tmp_path: Path,
+) -> None:
+    root = tmp_path / "data"
+    pub = _Watch()
+    ep = EngineProcess({"protocols_dir": str(PROTOCOLS)}, root, pub)
+    ep.start()
+    try:
+        create = {"type": "create_session", "participant_code": "P1", "protocol": "demo.toml"}
+        sid = ep.handle(parse_command(create), Role.CLINICIAN).data["session_id"]
+        assert ep.handle(
+            parse_command({"type": "select_source", "kind": "keyboard"}), "clinician"
+        ).ok
+        answers = [
+            Answer("paper", 0, "Q0", "x", 3, "2025-01-01T10:00:00+00:00",
+                   "2025-01-01T10:01:00+00:00")
+        ]  # fmt: skip
+        assert ep.store_answers(sid, answers) == 1  # durable before it returns
+        # The engine publishes its health once a second, with the process's facts added.
+        assert pub.wait(lambda: any(h["state"] == "running" for h in pub.health))
+        assert pub.health[-1]["engine_mode"] == "process" and pub.health[-1]["pid"] == ep.pid
+        # Samples are committed every 50 ms: wait (on frames) until some are on disk.
+        assert pub.wait(lambda: pub.frames > 0 and _rows(root, sid)["emg"] > 0)
+        before = _rows(root, sid)
+        pid = ep.pid
+        assert pid is not None
+        pidfd = os.pidfd_open(pid)
+        try:
+            os.kill(pid, signal.SIGKILL)
+            ready, _, _ = select.select([pidfd], [], [], 30.0)  # readable once it has died
+            assert ready == [pidfd]
+        finally:
+            os.close(pidfd)
+        # Reported: a fault event and the health indicator; the API keeps answering.
+        assert pub.wait(lambda: any(h["state"] == "down" for h in pub.health), 30.0)
+        down = pub.health[-1]
+        assert down["level"] == "bad" and down["can_restart"] is True
+        assert "SIGKILL" in down["message"] and down["exitcode"] == -signal.SIGKILL
+        faults = [e for e in pub.events if e.get("kind") == "fault" and e["fault"] == "engine"]
+        assert len(faults) == 1 and faults[0]["session_id"] == sid
+        assert "SIGKILL" in faults[0]["message"]
+        snap = ep.snapshot()
+        assert snap["open"] is False and snap["health"]["state"] == "down"
+        assert [s["session_id"] for s in ep.sessions()] == [sid]  # read from disk meanwhile
+        refused = ep.handle(parse_command({"type": "pause"}), Role.CLINICIAN)
+        assert not refused.ok and "not running" in refused.message
+        # Every row committed before the kill is still there, unchanged.
+        after = _rows(root, sid)
+        assert after["integrity"] == "ok"
+        assert after["emg"] >= before["emg"] > 0 and after["state"] >= before["state"]
+        assert after["events"][: len(before["events"])] == before["events"]
+        assert after["answers"] == before["answers"] == [("Q0", "x")]
+        # A new engine reopens the session and records why.
+        res = ep.restart()
+        assert res.ok, res.message
+        assert "reopened" in res.message and res.data["session_id"] == sid
+        assert ep.pid != pid and ep.running and ep.restarts == 1
+        snap = ep.snapshot(sid)
+        assert snap["open"] is True and snap["session_id"] == sid
+        new_pid = ep.pid
+        assert pub.wait(lambda: any(h.get("pid") == new_pid for h in pub.health))
+    finally:
+        ep.stop()
+    store = DataRoot(root).open_session(sid)
+    kinds = [e.kind for e in store.events()]
+    assert "session_resumed" in kinds
+    (restarted,) = store.events("engine_restarted")
+    assert "SIGKILL" in restarted.payload["cause"]
+    assert restarted.payload["exitcode"] == -signal.SIGKILL
+    assert store.stream_rows("emg") >= before["emg"]
+    assert [(a.item_id, a.value) for a in store.answers()] == [("Q0", "x")]

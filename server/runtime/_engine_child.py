@@ -1,0 +1,124 @@
+"""The child side of ``EngineProcess``: builds the engine in the engine process, relays
+what it publishes through a queue and serves the parent's calls over a pipe.
+
+Runs in a spawned process; the parent side is ``server.runtime.process``.
+"""
+
+from __future__ import annotations
+
+import importlib
+import logging
+import multiprocessing as mp
+import os
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from server.runtime._loop import try_realtime
+
+_log = logging.getLogger(__name__)
+SCENE_TOPIC = "_scene"  # queue items for the observers' 3D view, not the publisher
+
+
+def _resolve(path: str) -> Any:
+    module, _, name = path.partition(":")
+    if not module or not name:
+        raise ValueError(f"factory: expected 'module:function', got {path!r}")
+    return getattr(importlib.import_module(module), name)
+
+
+def default_engine(config: Any, data_root: Any, publisher: Any, scene: Any, **kwargs: Any) -> Any:
+    """The plain Engine on the real clock (no controller factory or trainer wired)."""
+    from server.runtime.engine import Engine
+
+    return Engine(config, data_root, publisher, scene=scene, **kwargs)
+
+
+class _QueuePublisher:
+    def __init__(self, q: Any, topic_prefix: str = "") -> None:
+        self.q = q
+        self.errors = 0
+
+    def publish(self, topic: str, payload: dict) -> None:
+        try:
+            self.q.put_nowait((topic, payload))
+        except Exception:
+            self.errors += 1
+
+
+class _QueueScene:
+    def __init__(self, q: Any) -> None:
+        self.q = q
+
+    def update(self, **payload: Any) -> None:
+        self.q.put_nowait((SCENE_TOPIC, payload))
+
+
+def _pin(cpus: Sequence[int] | None) -> None:
+    """Pin this thread and every thread it starts later to ``cpus`` (warns if refused)."""
+    if not cpus:
+        return
+    try:
+        os.sched_setaffinity(0, set(cpus))
+    except (AttributeError, OSError, ValueError) as exc:
+        _log.warning("could not pin the engine process to CPUs %s: %s", list(cpus), exc)
+
+
+def record_restart(engine: Any, info: dict[str, Any]) -> None:
+    """Store in the reopened session that the engine was restarted, and why (runs in the
+    new engine process through ``EngineProcess.call``)."""
+    runner = engine.runner
+    if runner is not None:
+        runner.session.emit("engine_restarted", runner.session.t_sim_s, info)
+
+
+def child_main(conn: Any, q: Any, factory: str, config: Any, data_root: str, kw: dict) -> None:
+    """Entry point of the engine process: build, start, serve calls until "stop"."""
+    try:
+        # The engine may itself start a process (ProcessTrainer); a daemonic process may
+        # not. If the web server dies, conn.recv() below ends and the engine stops.
+        mp.current_process().daemon = False
+        _pin(kw.pop("_cpus", None))
+        prio = getattr(config, "realtime_priority", None)
+        if prio is not None:
+            # Every thread of this process (reader, pump, writer, queue feeder) inherits
+            # SCHED_FIFO one below the loop: a helper that holds the GIL is then never
+            # descheduled by ordinary processes while the loop waits for it (priority
+            # inversion through the GIL, measured as 4-20 ms late wake-ups).
+            got = try_realtime(max(1, int(prio) - 1))
+            if got.startswith("not granted"):
+                _log.warning("engine process helper threads: real-time scheduling %s", got)
+        scene = _QueueScene(q) if kw.pop("_with_scene", False) else None
+        engine = _resolve(factory)(config, Path(data_root), _QueuePublisher(q), scene, **kw)
+        engine.start()
+    except Exception:
+        conn.send(("error", "RuntimeError", traceback.format_exc()))
+        return
+    conn.send(("ok", None))
+    while True:
+        try:
+            name, args = conn.recv()
+        except (EOFError, OSError):
+            name, args = "stop", ()
+        if name == "stop":
+            try:
+                engine.stop()
+            finally:
+                q.put((None, None))  # tells the reader thread to end
+                conn.send(("ok", None))
+            return
+        try:
+            if name == "call":  # a function "module:function"(engine, *args), for tools
+                func, *rest = args
+                result = _resolve(func)(engine, *rest)
+            elif name == "handle":
+                from server.runtime.commands import parse_command
+
+                cmd, role = args
+                result = engine.handle(parse_command(cmd), role).model_dump(mode="json")
+            else:
+                result = getattr(engine, name)(*args)
+            conn.send(("ok", result))
+        except Exception as exc:
+            conn.send(("error", type(exc).__name__, str(exc)))
