@@ -60,10 +60,10 @@ def main(argv: list[str]) -> int:
         load_dataset,
         m_rows,
         parameter_space,
+        preset,
+        start_option,
         train_m,
     )
-    from server.training._anneal import preset
-    from server.training._start import start_option
 
     t0 = time.perf_counter()
     folder = _dataset(args.dataset)

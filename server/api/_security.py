@@ -21,21 +21,17 @@ import re
 from collections.abc import Iterable
 from typing import Any
 
-from server.viz._origin import origin_matches_host
+from server.viz import origin_matches_host
+from server.viz.relay import VISER_PAGE_CSP
 
 CSP_DEFAULT = (
     "default-src 'self'; script-src 'self'; style-src 'self'; img-src 'self' data: blob:;"
     " font-src 'self'; connect-src 'self'; frame-src 'self'; worker-src 'self';"
     " frame-ancestors 'none'; base-uri 'none'; form-action 'self'; object-src 'none'"
 )
-# viser's client is a prebuilt React/three.js bundle: inline styles, blob: workers
-# and WebAssembly (zstd/msgpack decoders); still only our own origin.
-CSP_VISER = (
-    "default-src 'self'; script-src 'self' 'wasm-unsafe-eval' blob:;"
-    " style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:;"
-    " connect-src 'self' data: blob:; worker-src 'self' blob:; frame-ancestors 'self';"
-    " base-uri 'self'; form-action 'none'; object-src 'none'"
-)
+# viser's page: one policy, defined where the relay sends it (its own headers win
+# over this middleware's, so they must be the same policy).
+CSP_VISER = VISER_PAGE_CSP
 # A session report is a generated HTML file: figures and styles, never scripts.
 CSP_REPORT = (
     "default-src 'none'; img-src 'self' data:; style-src 'self' 'unsafe-inline';"

@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from server.demo._config import DEFAULT_EVALUATIONS
+    from server.demo import DEFAULT_EVALUATIONS
 
     p = sub.add_parser("demo", help="in-silico study: virtual participants, M vs B, report")
     p.add_argument("--participants", type=int, default=8, help="able-bodied participants")

@@ -30,8 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     import math
 
-    from server.intent import build_m_model, simulate
-    from server.intent._io import load_inputs_csv, load_m_config
+    from server.intent import build_m_model, load_inputs_csv, load_m_config, simulate
     from server.kernels import simulate_batch
 
     config = load_m_config(args.params)

@@ -84,12 +84,12 @@ def run(args: argparse.Namespace) -> int:
         MSettings,
         TextProgressBar,
         load_dataset,
+        preset,
+        start_option,
         train_b,
         train_m,
         write_model,
     )
-    from server.training._anneal import preset
-    from server.training._start import start_option
 
     if args.evaluations < 1:
         raise ValueError(f"--evaluations: must be >= 1, got {args.evaluations}")

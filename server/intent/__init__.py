@@ -8,6 +8,7 @@ Readable, pure core: ``m_step(state, tau_ext, model) -> (state, signals)``;
 
 from ._b import BController, BModel, BState, b_initial_state, b_on_features, b_step
 from ._inputs import SimulationInputError, check_inputs
+from ._io import InputFileError, load_inputs_csv, load_m_config
 from ._m_model import EXT, FLEX, GeometryConfig, MConfig, MModel, build_m_model, default_mtu_params
 from ._m_step import MSignals, MState, MtuPairState, m_initial_state, m_step, with_input
 from ._mlp import MlpModelError, MlpWeights, stack_lags
@@ -22,6 +23,7 @@ __all__ = [
     "BModel",
     "BState",
     "GeometryConfig",
+    "InputFileError",
     "IntentController",
     "MConfig",
     "MModel",
@@ -39,6 +41,8 @@ __all__ = [
     "build_m_model",
     "check_inputs",
     "default_mtu_params",
+    "load_inputs_csv",
+    "load_m_config",
     "m_initial_state",
     "m_step",
     "simulate",

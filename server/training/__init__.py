@@ -27,7 +27,7 @@ from server.modelfile import (
     write_model,
 )
 
-from ._anneal import AnnealOutcome, AnnealSettings, anneal
+from ._anneal import AnnealOutcome, AnnealSettings, anneal, preset
 from ._chains import ChainsOutcome, anneal_chains
 from ._cost import REJECT_COST_RAD, CostParts, MObjective, Penalties, best_width_excess
 from ._dataset import TrainingDataset, TrialRows, dataset_hash, load_dataset
@@ -46,7 +46,7 @@ from ._progress import Progress, ProgressFn, TextProgressBar
 from ._protocol_settings import training_settings
 from ._space import F_ECCENTRIC_MIN, ParameterSpace, parameter_space
 from ._split import Split, split_trials
-from ._start import read_start, start_coordinates, start_from_model, start_toml
+from ._start import read_start, start_coordinates, start_from_model, start_option, start_toml
 from ._train_b import BSettings, export_mlp, fit_mlp, lagged, train_b
 from ._train_m import MSettings, PenaltySettings, m_rows, train_m
 from ._trainer import SessionTrainer
@@ -97,11 +97,13 @@ __all__ = [
     "parameter_space",
     "predict_b",
     "predict_m",
+    "preset",
     "read_model",
     "read_start",
     "split_trials",
     "start_coordinates",
     "start_from_model",
+    "start_option",
     "start_toml",
     "summarize",
     "train_b",

@@ -32,8 +32,7 @@ from typing import Any, Literal
 import numpy as np
 
 from server.intent import MModel
-from server.kernels import cost_batch
-from server.kernels._layout import (
+from server.kernels import (
     C_D_VIOL,
     C_K_VIOL,
     C_MAX_ABS_TAU_F,
@@ -44,6 +43,7 @@ from server.kernels._layout import (
     C_SSE_QF,
     C_SSE_QR,
     N_COST,
+    cost_batch,
 )
 from server.mtu import equations as eq
 from server.mtu import mtu_kinematics

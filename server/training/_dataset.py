@@ -20,8 +20,13 @@ from typing import Any, Literal
 
 import numpy as np
 
-from server.features import BandClampWarning, FeatureConfig, Normalizer, features_batch
-from server.features._bandpass import design_bandpass
+from server.features import (
+    BandClampWarning,
+    FeatureConfig,
+    Normalizer,
+    design_bandpass,
+    features_batch,
+)
 
 from ._errors import DatasetError
 from ._sources import RawRecording, read_recording

@@ -80,8 +80,7 @@ def read_recording(path: str | Path) -> RawRecording:
 
 
 def _read_session(folder: Path, names: tuple[str, ...]) -> RawRecording:
-    from server.storage import SessionStore
-    from server.storage._errors import StorageSchemaError
+    from server.storage import SessionStore, StorageSchemaError
 
     try:
         store = SessionStore.open(folder)

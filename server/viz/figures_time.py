@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from server.intent._trajectory import Trajectory
+from server.intent import Trajectory
 
 
 def plot_time_evolution(
