@@ -19,6 +19,7 @@ run: $(STAMP)
 test: $(STAMP)
 	$(BIN)/ruff check server tests benchmarks
 	$(BIN)/ruff format --check server tests benchmarks
+	$(BIN)/mypy  # strict over server/runtime, server/api and the engine doubles ([tool.mypy])
 	# Two workers, a test file each at a time (module fixtures stay in one process).
 	# Run on their own afterwards: the schema fuzzing (under xdist schemathesis reports
 	# each API operation as one item) and the browser tests (chromium timed out beside

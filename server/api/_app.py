@@ -40,14 +40,18 @@ from server.api import (
 from server.api._deps import LinkInvalidError, LoginRequiredError, link_for
 from server.api._hub import Hub
 from server.api._jsonsafe import FiniteJsonMiddleware, json_response, validation_error_body
+from server.api._relays import relay_admission
 from server.api._security import BodyLimitMiddleware, SecurityHeadersMiddleware
 from server.api._services import Services, build_services
 from server.api._settings import Settings
 from server.api._wiring import default_engine
+from server.runtime.ports import EngineAPI
+from server.storage import DataRoot
 
 _log = logging.getLogger(__name__)
 
-EngineFactory = Callable[[Settings, Any, Hub, Any], Any]
+# (settings, data root, hub as the publisher, 3D scene or None) -> the engine
+EngineFactory = Callable[[Settings, DataRoot, Hub, Any], EngineAPI]
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "[::1]")
 
@@ -73,7 +77,7 @@ def _allowed_hosts(settings: Settings) -> list[str]:
 
 def create_app(
     settings: Settings | None = None,
-    engine: Any = None,
+    engine: EngineAPI | None = None,
     *,
     hub: Hub | None = None,
     engine_factory: EngineFactory | None = None,
@@ -169,4 +173,6 @@ def _mount_viser_relay(app: FastAPI, svc: Services) -> None:
             return False
         return True
 
-    app.include_router(viser_relay_router(lambda: svc.viser_port, authorize))
+    app.include_router(
+        viser_relay_router(lambda: svc.viser_port, authorize, admit=relay_admission(svc))
+    )

@@ -30,7 +30,8 @@ class LinkInvalidError(Exception):
 
 
 def services(request: Request) -> Services:
-    return request.app.state.services
+    svc: Services = request.app.state.services
+    return svc
 
 
 Svc = Annotated[Services, Depends(services)]
@@ -39,11 +40,12 @@ Svc = Annotated[Services, Depends(services)]
 def web_session(request: Request) -> WebSession | None:
     """The clinician's web session from the cookie (cached per request), or None."""
     cached = getattr(request.state, "web_session", _UNSET)
-    if cached is _UNSET:
-        svc: Services = request.app.state.services
-        cached = svc.web_sessions.lookup(request.cookies.get(COOKIE_NAME))
-        request.state.web_session = cached
-    return cached
+    if isinstance(cached, WebSession) or cached is None:
+        return cached
+    svc: Services = request.app.state.services
+    found = svc.web_sessions.lookup(request.cookies.get(COOKIE_NAME))
+    request.state.web_session = found
+    return found
 
 
 def clinician_api(request: Request) -> WebSession:

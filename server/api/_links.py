@@ -17,7 +17,7 @@ from __future__ import annotations
 import re
 import secrets
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from server.api._accounts import utc_now
 from server.api._authdb import AuthDb
@@ -47,7 +47,7 @@ class Link:
     def active(self) -> bool:
         return self.revoked_utc is None
 
-    def public(self) -> dict:
+    def public(self) -> dict[str, Any]:
         """JSON form for the dashboard (includes the token: the clinician hands it out)."""
         return {
             "id": self.id,

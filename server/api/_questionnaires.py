@@ -27,6 +27,7 @@ from typing import Any
 
 from server.api._services import Services
 from server.protocol import Questionnaire, validate_answers
+from server.runtime import QuestionnaireClosedError
 from server.runtime.commands import DeclineQuestionnaire, Role
 from server.storage import Answer, DuplicateAnswerError
 
@@ -70,7 +71,8 @@ def questionnaire_of(svc: Services, session_id: str, questionnaire_id: str) -> Q
 
 def due(svc: Services, session_id: str) -> Due | None:
     """What the engine waits for in ``session_id``, or None."""
-    snap = svc.engine.snapshot(session_id) if svc.engine is not None else {}
+    engine = svc.engine_or_none
+    snap = engine.snapshot(session_id) if engine is not None else {}
     if not snap.get("open") or snap.get("session_id") != session_id:
         return None
     q = snap.get("questionnaire")
@@ -82,6 +84,16 @@ def due(svc: Services, session_id: str) -> Due | None:
     return Due(
         act["questionnaire"], int(act.get("block_index") or 0), int(act.get("occasion") or 0)
     )
+
+
+def intro_for(svc: Services, session_id: str, q: Questionnaire) -> str:
+    """The form's intro: the protocol's mid-block wording when the engine asks it in
+    the middle of a block (every N trials), else its intro."""
+    engine = svc.engine_or_none
+    snap = engine.snapshot(session_id) if engine is not None else {}
+    waiting = snap.get("questionnaire") if isinstance(snap, dict) else None
+    mid = isinstance(waiting, dict) and waiting.get("id") == q.id and waiting.get("mid_block")
+    return q.intro_mid_block if mid and q.intro_mid_block else q.intro
 
 
 def already_answered(svc: Services, session_id: str, d: Due) -> bool:
@@ -131,6 +143,8 @@ def submit(
         svc.engine.store_answers(session_id, answers)
     except DuplicateAnswerError:
         return SubmitResult(False, "duplicate", message="These answers were already recorded.")
+    except QuestionnaireClosedError as exc:  # skipped or declined a moment before
+        return SubmitResult(False, "not_due", message=str(exc))
     result = svc.engine.questionnaire_answered(session_id, questionnaire_id, occasion)
     return SubmitResult(True, "stored", message=getattr(result, "message", ""))
 

@@ -17,6 +17,7 @@ from starlette.concurrency import run_in_threadpool
 from server.api._deps import Clinician, ClinicianWrite, SessionId, Svc
 from server.api._jsonsafe import json_response
 from server.runtime.commands import Command, CommandResult, Role, is_allowed
+from server.runtime.ports import SessionSummary
 from server.storage import (
     ParticipantExistsError,
     SessionIdError,
@@ -55,18 +56,10 @@ async def command(
     return result
 
 
-class SessionSummary(BaseModel):
-    session_id: str
-    participant_code: str
-    created_utc: str
-    open: bool = False
-    phase: str | None = None
-
-
 @router.get("/sessions")
 def sessions(svc: Svc, _: Clinician) -> list[SessionSummary]:
     """Every session under the data root, newest first; the open one has its phase."""
-    rows = [SessionSummary.model_validate(s) for s in svc.engine.sessions()]
+    rows = svc.engine.sessions()
     return sorted(rows, key=lambda s: s.created_utc, reverse=True)
 
 

@@ -19,7 +19,8 @@ import hashlib
 import hmac
 import re
 from collections.abc import Iterable
-from typing import Any
+
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from server.viz import origin_matches_host
 from server.viz.relay import VISER_PAGE_CSP
@@ -87,11 +88,11 @@ def _headers_for(path: str) -> list[tuple[bytes, bytes]]:
 class SecurityHeadersMiddleware:
     """Pure ASGI middleware adding the headers above; a route's own headers win."""
 
-    def __init__(self, app: Any, *, hsts: bool = False) -> None:
+    def __init__(self, app: ASGIApp, *, hsts: bool = False) -> None:
         self.app = app
         self.hsts = hsts
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
@@ -99,7 +100,7 @@ class SecurityHeadersMiddleware:
         if self.hsts:
             extra.append((b"strict-transport-security", b"max-age=31536000"))
 
-        async def send_with_headers(message: dict) -> None:
+        async def send_with_headers(message: Message) -> None:
             if message["type"] == "http.response.start":
                 headers = list(message.get("headers", []))
                 present = {k.lower() for k, _ in headers}
@@ -118,11 +119,11 @@ class BodyLimitMiddleware:
     are limited separately (uvicorn's ``ws_max_size``, the endpoints' own check).
     """
 
-    def __init__(self, app: Any, *, max_bytes: int) -> None:
+    def __init__(self, app: ASGIApp, *, max_bytes: int) -> None:
         self.app = app
         self.max_bytes = int(max_bytes)
 
-    async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope.get("method") in ("GET", "HEAD", "OPTIONS"):
             await self.app(scope, receive, send)
             return
@@ -146,7 +147,7 @@ class BodyLimitMiddleware:
                 break
         replayed = False
 
-        async def replay() -> dict:
+        async def replay() -> Message:
             nonlocal replayed
             if not replayed:
                 replayed = True
@@ -156,7 +157,7 @@ class BodyLimitMiddleware:
         await self.app(scope, replay, send)
 
 
-async def _too_large(send: Any) -> None:
+async def _too_large(send: Send) -> None:
     body = b'{"detail":"request body too large"}'
     await send(
         {

@@ -19,6 +19,7 @@ from server.api._pwcheck import PasswordCheckPool
 from server.api._ratelimit import LoginRateLimiter
 from server.api._settings import Settings, load_secret_key
 from server.api._websessions import WebSessionStore
+from server.runtime.ports import EngineAPI
 from server.storage import DataRoot
 
 
@@ -36,9 +37,21 @@ class Services:
     data_root: DataRoot
     password_checks: PasswordCheckPool
     wall_clock: Callable[[], float] = time.time
-    engine: Any = None
+    # The engine (``EngineAPI``), set by the app's lifespan; ``engine`` below reads it.
+    engine_or_none: EngineAPI | None = None
     scene: Any = None
     extra: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def engine(self) -> EngineAPI:
+        """The running engine; RuntimeError before the app's lifespan has set it."""
+        if self.engine_or_none is None:
+            raise RuntimeError("the engine is not set up yet")
+        return self.engine_or_none
+
+    @engine.setter
+    def engine(self, engine: EngineAPI | None) -> None:
+        self.engine_or_none = engine
 
     @property
     def viser_port(self) -> int | None:

@@ -11,14 +11,23 @@
 
 A package that is not importable leaves its seam empty: the engine then refuses the
 command that needs it with a clear reason (e.g. "no trainer is configured").
+
+``default_engine`` builds what ``settings.engine_mode`` asks for: the engine in a
+process of its own (``EngineProcess``, the default: the measured configuration,
+benchmarks/RESULTS.md), built there by :func:`process_engine` with the same seams and
+training in a further process (``ProcessTrainer``), or the ``Engine`` in this process.
 """
 
 from __future__ import annotations
 
 import logging
+import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from server.runtime.ports import ProgressCallback
 
 _log = logging.getLogger(__name__)
 
@@ -47,7 +56,7 @@ class ProtocolTrainer:
     def __init__(self, threads: int = 1) -> None:
         self.threads = int(threads)
 
-    def train(self, method: str, dataset: Any, progress_cb: Any) -> dict:
+    def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict[str, Any]:
         from server.training import SessionTrainer, load_dataset, training_settings
 
         if not isinstance(dataset, SessionDataset):
@@ -80,8 +89,57 @@ def engine_seams() -> dict[str, Any]:
     return seams
 
 
-def default_engine(settings: Any, data_root: Any, hub: Any, scene: Any) -> Any:
-    """The Engine of ``serve``: real clock, the hub as publisher, the 3D scene, all seams."""
-    from server.runtime import Engine
+def process_engine(config: Any, data_root: Any, publisher: Any, scene: Any) -> Any:
+    """The factory of the engine process (runs there): the Engine with every seam; the
+    trainer runs in a process of its own, so training never takes the loop's GIL."""
+    from server.runtime import Engine, ProcessTrainer
 
-    return Engine(settings, data_root, hub, scene=scene, **engine_seams())
+    seams = engine_seams()
+    if "trainer" in seams:
+        seams["trainer"] = ProcessTrainer(seams["trainer"])
+    return Engine(config, data_root, publisher, scene=scene, **seams)
+
+
+def cpu_plan(available: Sequence[int] | None = None) -> tuple[list[int], list[int]] | None:
+    """(engine CPUs, web server CPUs): the last CPU for the engine, the others for the
+    web server; None with fewer than two CPUs (nothing to separate)."""
+    if available is None:
+        try:
+            available = sorted(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            return None
+    cpus = sorted(set(available))
+    if len(cpus) < 2:
+        return None
+    return [cpus[-1]], cpus[:-1]
+
+
+def pin_this_process(cpus: Sequence[int]) -> bool:
+    """Pin every thread of this process (and so the threads they start) to ``cpus``;
+    False, with a warning, where the OS refuses."""
+    try:
+        tids = [int(t) for t in os.listdir("/proc/self/task")]
+        for tid in tids:
+            os.sched_setaffinity(tid, set(cpus))
+    except (AttributeError, OSError, ValueError) as exc:
+        _log.warning("could not pin the web server to CPUs %s: %s", list(cpus), exc)
+        return False
+    return True
+
+
+def default_engine(settings: Any, data_root: Any, hub: Any, scene: Any) -> Any:
+    """The engine of ``serve`` (real clock, the hub as publisher, the 3D scene, all seams),
+    in its own process or in this one as ``settings.engine_mode`` says."""
+    from server.runtime import Engine, EngineProcess
+
+    if getattr(settings, "engine_mode", "process") == "inline":
+        return Engine(settings, data_root, hub, scene=scene, **engine_seams())
+    plan = cpu_plan() if getattr(settings, "pin_cpus", False) else None
+    return EngineProcess(
+        settings,
+        data_root,
+        hub,
+        scene=scene,
+        factory="server.api._wiring:process_engine",
+        cpus=None if plan is None else plan[0],
+    )

@@ -29,6 +29,7 @@ from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
 from server.acquisition.keyboard import VirtualEmgInput
+from server.api._admission import ConnectionCaps, admits
 from server.api._channel import Channel
 from server.api._deps import LinkInvalidError, link_for
 from server.api._messages import (
@@ -37,6 +38,7 @@ from server.api._messages import (
     PingMsg,
     PongMsg,
     QuestionnaireMsg,
+    TaskShownMsg,
     parse_inbound,
 )
 from server.api._questionnaires import QuestionnaireUnavailableError, submit, utc_now
@@ -44,7 +46,8 @@ from server.api._security import origin_allowed
 from server.api._services import Services
 from server.api._views import full_view, participant_snapshot, participant_view, scoped_snapshot
 from server.api._websessions import COOKIE_NAME
-from server.runtime.commands import Role, is_allowed, parse_command
+from server.runtime.commands import Role, TaskShown, is_allowed, parse_command
+from server.runtime.ports import JsonObject
 
 _log = logging.getLogger(__name__)
 router = APIRouter()
@@ -108,6 +111,16 @@ class _Conn:
             self.virtual_emg(msg)
         elif isinstance(msg, QuestionnaireMsg):
             await self.questionnaire(msg)
+        elif isinstance(msg, TaskShownMsg):
+            await self.task_shown(msg)
+
+    async def task_shown(self, msg: TaskShownMsg) -> None:
+        """The page shows the task: the engine's TaskShown command on the page's own
+        session (the result says when an acknowledgement was stale)."""
+        trial = msg.trial_index if msg.trial_index is not None else msg.trial
+        cmd = TaskShown(session_id=self.session_id, trial_index=trial)
+        result = await run_in_threadpool(self.svc.engine.handle, cmd, self.role)
+        self.channel.control({"type": "result", "id": msg.id, **result.model_dump(mode="json")})
 
     async def command(self, msg: CommandMsg) -> None:
         kind = msg.command.get("type")
@@ -186,22 +199,37 @@ async def _serve(
     role: Role,
     key: str,
     session_id: str | None,
-    snapshot: Callable[[], dict],
+    snapshot: Callable[[], JsonObject],
     still_valid: Callable[[], bool],
+    *,
+    reserved: bool = False,
 ) -> None:
     settings = svc.settings
-    if svc.hub.count() >= settings.ws_max_clients:
+    if not admits(connection_caps(svc), svc.hub.connections(), role.value, key, reserved=reserved):
         await _refuse(ws, CLOSE_TRY_LATER)
         return
-    await ws.accept()
     view = participant_view(session_id) if role is Role.PARTICIPANT else full_view(session_id)
-    channel = Channel(ws.send_text, view, role=role.value, key=key, queue_max=settings.ws_queue_max)
+    channel = Channel(
+        ws.send_text,
+        view,
+        role=role.value,
+        key=key,
+        queue_max=settings.ws_queue_max,
+        reserved=reserved,
+    )
+    # Counted from here on (before the accept's await), so concurrent handshakes
+    # cannot all pass the cap check before any of them is registered.
+    svc.hub.add(channel)
+    try:
+        await ws.accept()
+    except BaseException:
+        svc.hub.remove(channel)
+        raise
     closed = asyncio.Event()
     channel.on_close = lambda _code: closed.set()
-    # Register first, then take the snapshot: nothing published after it is missed.
-    svc.hub.add(channel)
+    # Registered first, then the snapshot: nothing published after it is missed.
     conn = _Conn(svc, ws, channel, role, session_id, still_valid)
-    tasks: list[asyncio.Task] = []
+    tasks: list[asyncio.Task[object]] = []
     try:
         try:
             data = snapshot()
@@ -219,10 +247,9 @@ async def _serve(
         ]
         done, _ = await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
         for t in done:
-            if not t.cancelled() and t.exception() is not None:
-                exc = t.exception()
-                if not _is_disconnect(exc):
-                    _log.warning("websocket %s ended: %r", role.value, exc)
+            exc = None if t.cancelled() else t.exception()
+            if exc is not None and not _is_disconnect(exc):
+                _log.warning("websocket %s ended: %r", role.value, exc)
     finally:
         svc.hub.remove(channel)
         channel.close(channel.close_code or 1000)
@@ -236,6 +263,13 @@ async def _serve(
                 await ws.close(code=channel.close_code or 1000)
 
 
+def connection_caps(svc: Services) -> ConnectionCaps:
+    s = svc.settings
+    return ConnectionCaps(
+        unreserved=s.ws_max_clients, observers=s.ws_max_observers, per_link=s.ws_max_per_link
+    )
+
+
 def _is_disconnect(exc: BaseException) -> bool:
     name = type(exc).__name__
     return name in ("WebSocketDisconnect", "ConnectionClosed", "ClientDisconnected") or isinstance(
@@ -244,7 +278,8 @@ def _is_disconnect(exc: BaseException) -> bool:
 
 
 def _svc(ws: WebSocket) -> Services:
-    return ws.app.state.services
+    svc: Services = ws.app.state.services
+    return svc
 
 
 def _origin_ok(ws: WebSocket, svc: Services) -> bool:
@@ -269,6 +304,7 @@ async def clinician_ws(ws: WebSocket) -> None:
         None,
         lambda: svc.engine.snapshot(None),
         lambda: svc.web_sessions.lookup(cookie) is not None,
+        reserved=True,
     )
 
 
@@ -303,7 +339,17 @@ async def participant_ws(ws: WebSocket, token: str) -> None:
         sid,
         lambda: participant_snapshot(svc.engine.snapshot(sid), sid),
         _link_valid(svc, link.token, "participant"),
+        reserved=session_is_open(svc, sid),
     )
+
+
+def session_is_open(svc: Services, session_id: str) -> bool:
+    """True if ``session_id`` is the engine's open session (a failing engine: False)."""
+    try:
+        return bool(svc.engine.snapshot(session_id).get("open"))
+    except Exception:
+        _log.exception("snapshot failed")
+        return False
 
 
 @router.websocket("/ws/observer/{token}")

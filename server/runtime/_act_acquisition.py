@@ -10,11 +10,12 @@ the "progress" topic. Raw EMG and features are stored by the front end as always
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
-from server.runtime._activity import Activity, CommandRefusedError, TickContext
+from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._session import LiveSession
 from server.runtime._streams import AXIS_CODES, COCONTRACTION_CODES
 from server.task import (
@@ -22,6 +23,7 @@ from server.task import (
     CueConfig,
     CuePhase,
     CueTask,
+    TaskEvent,
     TaskStateError,
     cue_trajectory,
 )
@@ -35,7 +37,7 @@ class Acquisition(Activity):
         self.step_index = step_index
         self.task = CueTask(config)
         self._cue = (0.0, 0.0)
-        self._idx = {}
+        self._idx: dict[str, int] = {}
 
     def start(self, t_s: float, session: LiveSession) -> None:
         if session.frontend is None:
@@ -44,7 +46,7 @@ class Acquisition(Activity):
         self._events(self.task.start(t_s), session)
         self._progress(t_s, session)
 
-    def _events(self, events: list, session: LiveSession) -> None:
+    def _events(self, events: Sequence[TaskEvent], session: LiveSession) -> None:
         for ev in events:
             rec = ev.to_record()
             kind, t = rec.pop("kind"), rec.pop("t_s")
@@ -159,10 +161,11 @@ class Acquisition(Activity):
         session.emit("acquisition_aborted", t_s, {"completed": len(self.task.state.completed)})
         self.done, self.outcome = True, "aborted"
 
-    def screen(self) -> tuple:
+    def screen(self) -> Screen:
         rep = self.task.state.upcoming(self.task.config)
         running = self.task.state.phase is CuePhase.RUNNING
-        return (None, None, self._cue if running else (0.0, 0.0), rep and rep.cocontraction)
+        cue = self._cue if running else (0.0, 0.0)
+        return (None, None, cue, None if rep is None else rep.cocontraction)
 
     def frame(self, t_s: float) -> dict[str, Any]:
         rep = self.task.state.upcoming(self.task.config)

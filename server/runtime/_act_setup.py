@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from server.features import Normalizer
-from server.runtime._activity import Activity, CommandRefusedError, TickContext
+from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._session import LiveSession
 
 PROGRESS_PERIOD_S = 0.25
@@ -200,7 +200,7 @@ class Calibration(Activity):
         session.emit("contraction_redo", t_s, {"contraction": self.contractions[self.index]})
         self._progress(t_s, session)
 
-    def screen(self) -> tuple:
+    def screen(self) -> Screen:
         return (None, None, None, self.frame(0.0)["instruction"])
 
     def frame(self, t_s: float) -> dict[str, Any]:

@@ -8,9 +8,20 @@ feature rows reach the controller before the tick's steps (zero-order hold).
 Trials: ``writer.start_trial`` at trial start (payload: method, condition,
 target_rad, target_width_rad, target_index) and ``writer.end_trial`` with the
 outcome (success / timeout / aborted); every task event is stored and published.
-Pause aborts the running trial (outcome "aborted", stored) and re-runs the same
-trial index on resume; the simulation keeps running so the clinician still sees it.
 A controller exception is a "controller" fault: the step holds the last signals.
+
+The participant's screen and the engine agree: a segment's first trial starts only
+once the participant's page has said it shows the task (``task_shown``; a virtual
+participant, which looks at the screen tuple itself, acknowledges at once and
+presses its own Ready after ``VIRTUAL_READ_S`` of reading the instructions).
+
+Pause means pause: the task's clock stops (its time is session time minus the pauses,
+so the dwell, the timeout and ``elapsed_s`` exclude them), the force field is off and
+the plant is held (the controller is not stepped, so nothing moves on any screen
+while the clinician attends to the participant); resume continues the same trial.
+The trial row's measures record ``pauses`` and ``paused_s``. ``abort_and_repeat``
+(confirmed by the clinician) closes the running trial as "aborted" with reason
+"abort_and_repeat" and runs the same trial again as a new attempt.
 
 The features are normalised by the model's own normaliser when it carries one (the
 training maxima), else by the session's calibration (``normalizer_source`` "model" /
@@ -20,19 +31,30 @@ training maxima), else by the session's calibration (``normalizer_source`` "mode
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from server.control import force_field_torque_nm
-from server.runtime._activity import Activity, CommandRefusedError, TickContext
+from server.protocol import Channels
+from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._intent import IntentControllerLike
 from server.runtime._session import LiveSession
 from server.runtime._trial_rows import HeldSignals, fill_state_row
 from server.storage import BlockProgress, Trial
-from server.task import Phase, ReachingConfig, ReachingTask, Success, Timeout, TrialsStep
+from server.task import (
+    Phase,
+    ReachingConfig,
+    ReachingTask,
+    Success,
+    TaskEvent,
+    Timeout,
+    TrialsStep,
+)
 
 _OUTCOME_EVENTS = (Success, Timeout)
+VIRTUAL_READ_S = 1.0  # how long a virtual participant "reads" the instructions [s]
 
 
 class Trials(Activity):
@@ -44,7 +66,7 @@ class Trials(Activity):
         *,
         field_vector: np.ndarray | None,
         instructions: str,
-        channels: tuple[int, int],
+        channels: Channels,
         first_pos: int = 0,
         resumed: bool = False,
         normalizer: Any = None,
@@ -60,7 +82,8 @@ class Trials(Activity):
         self.controller = controller
         self.field_vector = field_vector
         self.instructions = instructions
-        self._ch_flex, self._ch_ext = channels  # 0-based feature columns
+        # 0-based feature columns of the protocol's [channels] (1-based): u_flex, u_ext
+        self._ch_flex, self._ch_ext = channels.flexor - 1, channels.extensor - 1
         self.pos = first_pos  # position within step.target_indices
         self._resumed = resumed
         self.waiting = step.first_of_block and first_pos == 0 and not resumed
@@ -70,12 +93,29 @@ class Trials(Activity):
         self._tau_ext = 0.0
         self._trial_t0 = math.nan
         self.results: list[dict[str, Any]] = []
+        # The participant's page shows the task (acknowledged); until then no trial starts.
+        self.shown = False
+        self._paused_total_s = 0.0  # pauses so far (the task's clock excludes them) [s]
+        self._pause_t0_s = math.nan
+        self._trial_pauses = 0
+        self._trial_paused_s = 0.0
+        self._t_start_s = 0.0
         self._width_rad = 2.0 * config.target_radius_px / config.px_per_rad
         self._idx: dict[str, int] = {}
 
     @property
     def trial_index(self) -> int:
         return self.step.first_trial + self.pos
+
+    @property
+    def awaiting_task_shown(self) -> bool:
+        """True while a trial would start but the participant's page has not said it
+        shows the task."""
+        return not (self.shown or self.waiting or self.done) and self.n_left > 0
+
+    def _task_t(self, t_s: float) -> float:
+        """The task's clock: session time without the pauses [s]."""
+        return t_s - self._paused_total_s
 
     @property
     def n_left(self) -> int:
@@ -87,6 +127,7 @@ class Trials(Activity):
 
     def start(self, t_s: float, session: LiveSession) -> None:
         self.controller.reset(self.config.start_rad)
+        self._t_start_s = t_s
         self._idx = session.state_rows.index
         s = self.step
         if self._resumed:
@@ -146,6 +187,7 @@ class Trials(Activity):
                     s.faults.record("controller", ctx.t_s, f"on_features: {exc!r}")
             last = ctx.rows_norm[-1]
             self._u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
+        self._virtual_participant(ctx.t_s, s)
         fv = self.field_vector
         start_rad = self.config.start_rad
         run_task = not (self.waiting or self.paused or self.done)
@@ -153,6 +195,10 @@ class Trials(Activity):
             t = float(t)
             st = self.task.state
             tau_ext = 0.0
+            if self.paused:  # the plant is held and no force acts while paused
+                self._tau_ext = 0.0
+                self._row(t, s)
+                continue
             if fv is not None and st.target_visible:
                 tau_ext = force_field_torque_nm(self.sig.q_f_rad, st.target_rad, start_rad, fv)
             try:
@@ -165,13 +211,27 @@ class Trials(Activity):
                     if self.pos >= len(self.step.target_indices):
                         self._finish(t, s)
                         run_task = False
+                    elif not self.shown:
+                        run_task = False  # the participant's page does not show the task yet
                     else:
                         self._start_trial(t, s)
                 if run_task:
-                    events = self.task.step(t, self.sig.q_f_rad, field_active=tau_ext != 0.0)
+                    events = self.task.step(
+                        self._task_t(t), self.sig.q_f_rad, field_active=tau_ext != 0.0
+                    )
                     if events:
                         self._events(events, t, s)
             self._row(t, s)
+
+    def _virtual_participant(self, t_s: float, s: LiveSession) -> None:
+        """A virtual participant sees the screen tuple at once and reads the instructions
+        for ``VIRTUAL_READ_S`` before it presses Ready itself."""
+        if not s.virtual_participant or self.paused or self.done:
+            return
+        if self.waiting and t_s - self._t_start_s >= VIRTUAL_READ_S:
+            self.ready(t_s, s, by="virtual_participant")
+        if self.awaiting_task_shown:
+            self.task_shown(t_s, s, None, by="virtual_participant")
 
     def _row(self, t: float, s: LiveSession) -> None:
         fill_state_row(
@@ -191,7 +251,8 @@ class Trials(Activity):
     def _start_trial(self, t: float, s: LiveSession) -> None:
         target_index = self.step.target_indices[self.pos]
         self._trial_t0 = t
-        events = self.task.start_trial(t, self.trial_index, target_index)
+        self._trial_pauses, self._trial_paused_s = 0, 0.0
+        events = self.task.start_trial(self._task_t(t), self.trial_index, target_index)
         payload = {
             **self._describe_block(),
             "condition": self.step.block_kind,
@@ -215,7 +276,7 @@ class Trials(Activity):
                 store=False,
             )
 
-    def _events(self, events: list, t: float, s: LiveSession) -> None:
+    def _events(self, events: Sequence[TaskEvent], t: float, s: LiveSession) -> None:
         for ev in events:
             rec = ev.to_record()
             kind = rec.pop("kind")
@@ -226,7 +287,11 @@ class Trials(Activity):
 
     def _end_trial(self, t: float, s: LiveSession, outcome: str, rec: dict[str, Any]) -> None:
         target_index = self.step.target_indices[self.pos]
-        measures = {"elapsed_s": rec.get("elapsed_s"), "near_misses": rec.get("near_misses")}
+        measures = {
+            "elapsed_s": rec.get("elapsed_s"),
+            "near_misses": rec.get("near_misses"),
+            **self._pause_record(),
+        }
         self._store_trial(t, s, outcome, target_index, measures)
         result = {
             "outcome": outcome,
@@ -247,7 +312,7 @@ class Trials(Activity):
         self.pos += 1
 
     def _store_trial(
-        self, t: float, s: LiveSession, outcome: str, target_index: int, measures: dict
+        self, t: float, s: LiveSession, outcome: str, target_index: int, measures: dict[str, Any]
     ) -> None:
         try:
             s.writer.end_trial(
@@ -267,16 +332,25 @@ class Trials(Activity):
         except Exception as exc:
             s.faults.record("storage", t, f"trial end not stored: {exc}")
 
+    def _pause_record(self) -> dict[str, Any]:
+        """How often and how long the current trial was paused (its row's measures)."""
+        return {"pauses": self._trial_pauses, "paused_s": self._trial_paused_s}
+
     def _abort_trial(self, t: float, s: LiveSession, reason: str) -> None:
         if not self.task.state.active:
             return
-        events = self.task.abort(t, reason)
+        if self.paused:  # the pause so far belongs to the aborted attempt
+            self._trial_paused_s += t - self._pause_t0_s
+            self._paused_total_s += t - self._pause_t0_s
+            self._pause_t0_s = t
+        events = self.task.abort(self._task_t(t), reason)
         for ev in events:
             rec = ev.to_record()
             kind = rec.pop("kind")
             rec.pop("t_s")
             s.emit(kind, t, rec, block_index=self.step.block_index, trial_index=self.trial_index)
-        self._store_trial(t, s, "aborted", self.step.target_indices[self.pos], {"reason": reason})
+        measures = {"reason": reason, **self._pause_record()}
+        self._store_trial(t, s, "aborted", self.step.target_indices[self.pos], measures)
 
     def _finish(self, t: float, s: LiveSession) -> None:
         self.done, self.outcome = True, "completed"
@@ -296,24 +370,74 @@ class Trials(Activity):
 
     # ----- commands -------------------------------------------------------------------
 
-    def ready(self, t_s: float, session: LiveSession) -> None:
+    def ready(self, t_s: float, session: LiveSession, by: str = "participant") -> None:
         if not self.waiting:
-            raise CommandRefusedError("the block is already running")
+            raise CommandRefusedError("The block is already running.")
         self.waiting = False
-        session.emit("participant_ready", t_s, block_index=self.step.block_index)
+        session.emit("participant_ready", t_s, {"by": by}, block_index=self.step.block_index)
+
+    def task_shown(
+        self, t_s: float, session: LiveSession, trial_index: int | None, by: str = "participant"
+    ) -> None:
+        """The participant's page shows the task: the segment's trials may start.
+
+        ``trial_index`` (0-based) is the trial the page is ready for; one from before
+        this segment (a page that has not caught up) is refused, as is any while the
+        instructions are shown."""
+        if self.waiting:
+            raise CommandRefusedError("The instructions are shown: press Ready first.")
+        first, last = self.step.first_trial, self.step.first_trial + len(self.step.target_indices)
+        if trial_index is not None and not first <= trial_index <= max(first, self.trial_index):
+            raise CommandRefusedError(
+                f"The page is ready for trial {trial_index + 1}; trials {first + 1} to {last}"
+                f" run now, the next is trial {min(self.trial_index, last - 1) + 1}."
+            )
+        if self.shown:
+            return
+        self.shown = True
+        session.emit(
+            "task_shown",
+            t_s,
+            {"by": by, "trial_index": self.trial_index},
+            block_index=self.step.block_index,
+        )
 
     def pause(self, t_s: float, session: LiveSession) -> None:
         if self.paused:
-            raise CommandRefusedError("already paused")
-        self._abort_trial(t_s, session, "pause")
+            raise CommandRefusedError("Already paused.")
         self.paused = True
-        session.emit("paused", t_s, {"phase": self.phase}, block_index=self.step.block_index)
+        self._pause_t0_s = t_s
+        active = self.task.state.active
+        if active:
+            self._trial_pauses += 1
+        session.emit(
+            "paused",
+            t_s,
+            {"phase": self.phase, "trial_paused": active},
+            block_index=self.step.block_index,
+            trial_index=self.trial_index if active else None,
+        )
 
     def resume(self, t_s: float, session: LiveSession) -> None:
         if not self.paused:
-            raise CommandRefusedError("not paused")
+            raise CommandRefusedError("Not paused.")
+        paused_s = t_s - self._pause_t0_s
+        self._paused_total_s += paused_s
+        if self.task.state.active:
+            self._trial_paused_s += paused_s
         self.paused = False
-        session.emit("resumed", t_s, {"phase": self.phase}, block_index=self.step.block_index)
+        session.emit(
+            "resumed",
+            t_s,
+            {"phase": self.phase, "paused_s": paused_s},
+            block_index=self.step.block_index,
+        )
+
+    def abort_and_repeat(self, t_s: float, session: LiveSession) -> None:
+        """Close the running trial as aborted and run it again (a new attempt)."""
+        if not self.task.state.active:
+            raise CommandRefusedError("No trial is in progress.")
+        self._abort_trial(t_s, session, "abort_and_repeat")
 
     def abort(self, t_s: float, session: LiveSession) -> None:
         self._abort_trial(t_s, session, "abort")
@@ -340,17 +464,26 @@ class Trials(Activity):
             "trials_in_block": self.step.block_trials,
             "n_trials": self.step.block_trials,
             "target_visible": st.target_visible,
-            "dwell_progress": min(1.0, st.dwell_s(t_s) / self.config.dwell_s),
+            "dwell_progress": min(
+                1.0,
+                st.dwell_s(self._task_t(self._pause_t0_s if self.paused else t_s))
+                / self.config.dwell_s,
+            ),
             "in_target": st.phase is Phase.IN_TARGET,
             "task_phase": str(st.phase),
             "instruction": self.instructions if self.waiting else None,
             "waiting_for_participant": self.waiting,
+            "awaiting_task_shown": self.awaiting_task_shown,
         }
 
     def describe(self) -> dict[str, Any]:
-        return {**super().describe(), "normalizer_source": self.normalizer_source}
+        return {
+            **super().describe(),
+            "normalizer_source": self.normalizer_source,
+            "awaiting_task_shown": self.awaiting_task_shown,
+        }
 
-    def screen(self) -> tuple:
+    def screen(self) -> Screen:
         st = self.task.state
         if self.waiting:
             return (None, None, None, self.instructions)

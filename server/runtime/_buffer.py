@@ -42,7 +42,7 @@ class RowBuffer:
         self._n += 1
         self.rows_total += 1
         self._t[i] = t_s
-        r = self._rows[i]
+        r: np.ndarray = self._rows[i]
         r.fill(np.nan)
         return r
 

@@ -3,21 +3,23 @@
 Slow parts live here: the controller of a block (``controller_factory``) and the
 dataset of a training (``dataset_builder``). Preconditions are checked with a reason
 the clinician sees (``CommandRefusedError``): a calibration normaliser before the
-acquisition; before a block, its trained model and a normaliser (the model's own,
-else the calibration's).
+acquisition; before a block, its trained model, a normaliser (the model's own, else
+the calibration's) and the model's channel map equal to the protocol's ``[channels]``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, assert_never
 
 import numpy as np
 
 from server.control import ForceField
 from server.features import Normalizer
+from server.modelfile import check_channel_map
 from server.protocol import Protocol
+from server.runtime import commands as cmds
 from server.runtime._act_acquisition import Acquisition
 from server.runtime._act_questionnaire import Questionnaire
 from server.runtime._act_setup import Calibration, SignalCheck
@@ -25,6 +27,7 @@ from server.runtime._act_training import DatasetBuilder, Training
 from server.runtime._act_trials import Trials
 from server.runtime._activity import Activity, CommandRefusedError
 from server.runtime._intent import ControllerFactory
+from server.runtime.commands import StartCommand
 from server.runtime.ports import Trainer
 from server.task import (
     AcquisitionStep,
@@ -91,41 +94,46 @@ def _missing(what: str) -> PlanStep:
     raise CommandRefusedError(f"the protocol has no {what} step")
 
 
-def build_activity(runner: SessionRunner, kind: str, **args: Any) -> Activity:
+def build_activity(runner: SessionRunner, command: StartCommand) -> Activity:
     """The activity for a start command; raises CommandRefusedError with the reason."""
     if runner.activity is not None:
         raise CommandRefusedError(f"{runner.activity.phase} is running; abort it first")
     s, p = runner.session, runner.session.protocol
-    if kind == "next_step":
-        step = runner.next_step()
-        if step is None:
-            raise CommandRefusedError("the protocol is complete")
-        return for_step(runner, step)
-    if kind == "signal_check":
-        step = _find(runner, SignalCheckStep)
-        return SignalCheck(None if step is None else step.index, p.signal_check.duration_s)
-    if kind == "start_calibration":
-        return for_step(runner, _find(runner, CalibrationStep) or _missing("calibration"))
-    if kind == "start_acquisition":
-        return for_step(runner, _find(runner, AcquisitionStep) or _missing("acquisition"))
-    if kind == "train":
-        step = _find(runner, TrainingStep, method=args["method"])
-        if step is None:
-            return _training(runner, None, args["method"])
-        return for_step(runner, step)
-    if kind == "start_block":
-        index = int(args["index"])
-        if not 0 <= index < len(p.blocks):
-            raise CommandRefusedError(f"block index {index} out of range (0..{len(p.blocks) - 1})")
-        for step in s.plan:
-            if (
-                isinstance(step, TrialsStep)
-                and step.block_index == index
-                and step.index not in s.steps_done
-            ):
-                return for_step(runner, step)
-        raise CommandRefusedError(f"block {index} ({p.blocks[index].name}) is already completed")
-    raise CommandRefusedError(f"unknown start command {kind!r}")
+    match command:
+        case cmds.NextStep():
+            nxt = runner.next_step()
+            if nxt is None:
+                raise CommandRefusedError("the protocol is complete")
+            return for_step(runner, nxt)
+        case cmds.SignalCheck():
+            check = _find(runner, SignalCheckStep)
+            return SignalCheck(None if check is None else check.index, p.signal_check.duration_s)
+        case cmds.StartCalibration():
+            return for_step(runner, _find(runner, CalibrationStep) or _missing("calibration"))
+        case cmds.StartAcquisition():
+            return for_step(runner, _find(runner, AcquisitionStep) or _missing("acquisition"))
+        case cmds.Train(method=method):
+            training = _find(runner, TrainingStep, method=method)
+            if training is None:
+                return _training(runner, None, method)
+            return for_step(runner, training)
+        case cmds.StartBlock(index=index):
+            if not 0 <= index < len(p.blocks):
+                n = len(p.blocks)
+                raise CommandRefusedError(
+                    f"There is no block {index + 1}: the protocol has {n} blocks."
+                )
+            for step in s.plan:
+                if (
+                    isinstance(step, TrialsStep)
+                    and step.block_index == index
+                    and step.index not in s.steps_done
+                ):
+                    return for_step(runner, step)
+            name = p.blocks[index].name
+            raise CommandRefusedError(f"Block {index + 1} ({name}) is already completed.")
+        case _:
+            assert_never(command)
 
 
 def for_step(runner: SessionRunner, step: PlanStep) -> Activity:
@@ -144,7 +152,14 @@ def for_step(runner: SessionRunner, step: PlanStep) -> Activity:
     if isinstance(step, TrialsStep):
         return _trials(runner, step)
     if isinstance(step, QuestionnaireStep):
-        return Questionnaire(step, _occasion(runner, step))
+        block_trials = max(
+            (t.block_trials for t in s.plan if isinstance(t, TrialsStep)
+             and t.block_index == step.block_index),
+            default=step.after_trial,
+        )  # fmt: skip
+        return Questionnaire(
+            step, _occasion(runner, step), mid_block=step.after_trial < block_trials
+        )
     raise CommandRefusedError(f"unknown plan step {step.kind!r}")
 
 
@@ -202,6 +217,11 @@ def _trials(runner: SessionRunner, step: TrialsStep) -> Trials:
             f" and the {step.method} model carries none (no 'normalizer' field); calibrate first"
         )
     normalizer_source = "model" if normalizer is not None else "calibration"
+    # One channel map: the model must have been trained on the protocol's [channels].
+    try:
+        check_channel_map(model, p.channels, f"step {step.index}", "this session's protocol")
+    except ValueError as exc:
+        raise CommandRefusedError(str(exc)) from None
     ctrl = runner.controllers.get(step.block_index)
     if ctrl is None:
         try:
@@ -217,14 +237,13 @@ def _trials(runner: SessionRunner, step: TrialsStep) -> Trials:
     field = None
     if step.force_field:
         field = force_field_vector(p, step.block_index, s.tau_f_max_nm.get(step.method))
-    ch = p.channels
     return Trials(
         step,
         reaching_config(p),
         ctrl,
         field_vector=field,
         instructions=p.blocks[step.block_index].instructions,
-        channels=(ch.flexor - 1, ch.extensor - 1),
+        channels=p.channels,
         first_pos=first_pos,
         resumed=resumed,
         normalizer=normalizer,

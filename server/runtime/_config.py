@@ -84,18 +84,20 @@ class EngineConfig:
         return d
 
     @classmethod
-    def from_settings(cls, settings: Any) -> EngineConfig:
+    def from_settings(cls, settings: object) -> EngineConfig:
         """An EngineConfig from itself, None, a dict, or any object with same-named
         attributes (e.g. the app's pydantic settings; unknown attributes are ignored)."""
         if isinstance(settings, cls):
             return settings
         if settings is None:
             return cls()
-        get = settings.get if isinstance(settings, dict) else lambda k, d: getattr(settings, k, d)
-        base = cls()
-        values = {}
+        values: dict[str, Any] = {}
         for f in fields(cls):
-            v = get(f.name, None)
+            v = (
+                settings.get(f.name)
+                if isinstance(settings, dict)
+                else getattr(settings, f.name, None)
+            )
             if v is not None:
                 values[f.name] = Path(v) if f.name == "protocols_dir" else v
-        return replace(base, **values)
+        return replace(cls(), **values)

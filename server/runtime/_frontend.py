@@ -53,7 +53,7 @@ class _Read:
     samples: np.ndarray
     rows: np.ndarray
     times: np.ndarray
-    events: list
+    events: list[Any]  # the source's ConnectionEvent records
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,8 +113,9 @@ class EmgFrontEnd:
         self._on_connection = on_connection
         self.watchdog = StallWatchdog(timeout_s=stall_timeout_s)
         base = str(source.describe().get("time_base", ""))
-        self._same_clock = base.startswith("source clock")
-        self._offset_s: float | None = 0.0 if self._same_clock else None
+        # Sample times on the engine's clock map 1:1 (else by an offset fixed at the start).
+        self.same_clock = base.startswith("source clock")
+        self._offset_s: float | None = 0.0 if self.same_clock else None
         self.arrival_s: float | None = None
         self.last_sample_t_s: float | None = None
         self.latest_rms = np.zeros(self.n_channels)

@@ -10,7 +10,7 @@ builds one from a stored model's JSON; the default one defers to
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -18,17 +18,29 @@ import numpy as np
 
 @runtime_checkable
 class StepSignalsLike(Protocol):
-    """What one controller step returns (SI units). ``activations`` (2,) for M, empty for B."""
+    """What one controller step returns (SI units). ``activations`` (2,) for M, empty for B.
 
-    q_r_rad: float
-    dq_r_rad_s: float
-    q_f_rad: float
-    dq_f_rad_s: float
-    tau_r_nm: float
-    tau_f_nm: float
-    k_nm_rad: float
-    d_nm_s_rad: float
-    activations: np.ndarray
+    Read-only members, so a frozen dataclass (``server.intent.StepSignals``) conforms.
+    """
+
+    @property
+    def q_r_rad(self) -> float: ...
+    @property
+    def dq_r_rad_s(self) -> float: ...
+    @property
+    def q_f_rad(self) -> float: ...
+    @property
+    def dq_f_rad_s(self) -> float: ...
+    @property
+    def tau_r_nm(self) -> float: ...
+    @property
+    def tau_f_nm(self) -> float: ...
+    @property
+    def k_nm_rad(self) -> float: ...
+    @property
+    def d_nm_s_rad(self) -> float: ...
+    @property
+    def activations(self) -> Sequence[float] | np.ndarray: ...
 
 
 @runtime_checkable

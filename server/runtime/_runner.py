@@ -18,23 +18,42 @@ how a session resumes after a crash or an abort.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from server.runtime._act_acquisition import Acquisition
 from server.runtime._act_questionnaire import DeclinedBy, Questionnaire
 from server.runtime._act_setup import Calibration
 from server.runtime._act_trials import Trials
-from server.runtime._activity import BLANK_SCREEN, Activity, CommandRefusedError, TickContext
+from server.runtime._activity import (
+    BLANK_SCREEN,
+    Activity,
+    CommandRefusedError,
+    QuestionnaireClosedError,
+    Screen,
+    TickContext,
+)
+from server.runtime._allowed import AllowedCommand, BlockFacts, SessionFacts, allowed_commands
 from server.runtime._builders import RunnerDeps, build_activity, for_step
 from server.runtime._intent import IntentControllerLike
 from server.runtime._session import LiveSession
-from server.task import PlanStep, QuestionnaireStep, TrialsStep
+from server.runtime.commands import ControlKind, StartCommand
+from server.task import AcquisitionStep, PlanStep, QuestionnaireStep, TrainingStep, TrialsStep
 
 __all__ = ["RunnerDeps", "SessionRunner"]
 
 # Outcomes that finish a plan step: it is marked done (``step_done``) and the block
 # goes on. A declined or skipped questionnaire ends its step like an answered one.
 FINISHED_OUTCOMES = frozenset({"completed", "declined", "skipped"})
+# The start command that runs a plan step of each kind (for the command rules).
+_STEP_COMMANDS = {
+    "signal_check": "signal_check",
+    "calibration": "start_calibration",
+    "acquisition": "start_acquisition",
+    "training": "train",
+    "trials": "start_block",
+    "questionnaire": "questionnaire",
+}
 
 
 class SessionRunner:
@@ -49,6 +68,7 @@ class SessionRunner:
         self.blocks_started: set[int] = set()
         self.controllers: dict[int, IntentControllerLike] = {}
         self.finished = False
+        self.report_running = False
 
     # ----- state ----------------------------------------------------------------------
 
@@ -89,6 +109,7 @@ class SessionRunner:
             "block_kind": None,
             "instructions": None,
             "awaiting_ready": False,
+            "awaiting_task_shown": False,
             "paused": bool(act is not None and act.paused),
             "questionnaire": None,
             "n_trials": None,
@@ -105,6 +126,7 @@ class SessionRunner:
                 block_kind=act.step.block_kind,
                 instructions=act.instructions,
                 awaiting_ready=act.waiting,
+                awaiting_task_shown=act.awaiting_task_shown,
                 n_trials=act.step.block_trials,
                 trial_index=act.trial_index if act.pos < len(act.step.target_indices) else None,
             )
@@ -115,14 +137,64 @@ class SessionRunner:
                 "block_index": q["block_index"],
                 "occasion": q["occasion"],
                 "after_trial": q["after_trial"],
+                "mid_block": q["mid_block"],
             }
         return out
 
+    def facts(self) -> SessionFacts:
+        """What the command rules (``_allowed``) read: a pure summary of the state."""
+        s, act = self.session, self.activity
+        plan = s.plan
+        blocks = []
+        for i, b in enumerate(s.protocol.blocks):
+            steps = [st for st in plan if isinstance(st, TrialsStep) and st.block_index == i]
+            model = s.models.get(b.method)
+            blocks.append(
+                BlockFacts(
+                    index=i,
+                    name=b.name,
+                    method=b.method,
+                    completed=bool(steps) and all(st.index in s.steps_done for st in steps),
+                    model_normalizer=isinstance(model, dict)
+                    and model.get("normalizer") is not None,
+                )
+            )
+        nxt = self.next_step()
+        can_redo = isinstance(self.last, Acquisition | Calibration) and act is None
+        if isinstance(act, Acquisition):
+            can_redo = bool(act.task.state.can_redo)
+        elif isinstance(act, Calibration):
+            can_redo = act.index > 0 or act.contracting
+        acq = [st for st in plan if isinstance(st, AcquisitionStep)]
+        return SessionFacts(
+            open=True,
+            activity=None if act is None else act.phase,
+            paused=bool(act is not None and act.paused),
+            trial_active=isinstance(act, Trials) and act.task.state.active,
+            can_redo=can_redo,
+            source=s.source_kind if s.frontend is not None else None,
+            calibrated=s.normalizer is not None,
+            training_data=any(st.index in s.steps_done for st in acq),
+            trainer=self.deps.trainer is not None,
+            models=frozenset(s.models),
+            complete=nxt is None,
+            next_step=None if nxt is None else _STEP_COMMANDS.get(nxt.kind),
+            next_method=getattr(nxt, "method", None) if isinstance(nxt, TrainingStep) else None,
+            next_block=nxt.block_index if isinstance(nxt, TrialsStep) else None,
+            blocks=tuple(blocks),
+            has_trials=bool(self.trials_done),
+            report_running=self.report_running,
+            has_acquisition=bool(acq),
+        )
+
+    def allowed_commands(self) -> list[AllowedCommand]:
+        return allowed_commands(self.facts())
+
     # ----- preparing activities (caller's thread, no lock): see _builders ------------
 
-    def prepare(self, kind: str, **args: Any) -> Activity:
+    def prepare(self, command: StartCommand) -> Activity:
         """Build the activity for a start command; raises CommandRefusedError with why."""
-        return build_activity(self, kind, **args)
+        return build_activity(self, command)
 
     # ----- running (loop thread, under the engine lock) ---------------------------------
 
@@ -134,7 +206,7 @@ class SessionRunner:
         if isinstance(activity, Trials):
             self.blocks_started.add(activity.step.block_index)
             self.controllers[activity.step.block_index] = activity.controller
-        self._session_changed(t_s)
+        self.session_changed(t_s)
 
     def on_tick(self, ctx: TickContext) -> None:
         act = self.activity
@@ -168,7 +240,7 @@ class SessionRunner:
                 except CommandRefusedError as exc:
                     s.emit("auto_advance_refused", t_s, {"reason": str(exc)})
         self.finished = self.next_step() is None
-        self._session_changed(t_s)
+        self.session_changed(t_s)
 
     def _follow_up(self, act: Activity) -> Activity | None:
         """Within a block: trials -> its questionnaire -> the block's next segment."""
@@ -193,7 +265,7 @@ class SessionRunner:
             return for_step(self, nxt)
         return None
 
-    def control(self, kind: str, t_s: float) -> None:
+    def control(self, kind: ControlKind, t_s: float) -> None:
         """pause / resume / abort / redo_repetition / ready on the current activity."""
         act = self.activity
         if act is None:
@@ -216,7 +288,26 @@ class SessionRunner:
                 return
         else:
             raise CommandRefusedError(f"unknown control {kind!r}")
-        self._session_changed(t_s)
+        self.session_changed(t_s)
+
+    def _trials(self, what: str) -> Trials:
+        act = self.activity
+        if not isinstance(act, Trials):
+            raise CommandRefusedError(f"No block is running: nothing to {what}.")
+        return act
+
+    def task_shown(self, t_s: float, trial_index: int | None) -> None:
+        """The participant's page shows the task (see ``Trials.task_shown``)."""
+        act = self._trials("show")
+        was = act.shown
+        act.task_shown(t_s, self.session, trial_index)
+        if not was:
+            self.session_changed(t_s)
+
+    def abort_and_repeat(self, t_s: float) -> None:
+        """Abort the running trial and run it again (see ``Trials.abort_and_repeat``)."""
+        self._trials("abort").abort_and_repeat(t_s, self.session)
+        self.session_changed(t_s)
 
     def _reopen(self, t_s: float) -> None:
         """Redo after the acquisition (or calibration) finished: reopen it."""
@@ -228,7 +319,7 @@ class SessionRunner:
             self.session.steps_done.discard(act.step_index)
             self.session.emit("step_reopened", t_s, {"step_index": act.step_index})
         self.activity, self.last, self.finished = act, None, False
-        self._session_changed(t_s)
+        self.session_changed(t_s)
 
     def _waiting_questionnaire(self) -> Questionnaire:
         act = self.activity
@@ -236,7 +327,43 @@ class SessionRunner:
             raise CommandRefusedError("no questionnaire is waiting")
         return act
 
+    def questionnaire_open_for(self, answers: Sequence[Any]) -> tuple[str, int]:
+        """(questionnaire id, occasion) of the form waiting, if ``answers`` are for it;
+        else ``QuestionnaireClosedError`` with what happened, in words for the person."""
+        act = self.activity
+        keys = {(a.questionnaire_id, a.block_index, a.occasion) for a in answers}
+        if len(keys) != 1:
+            raise QuestionnaireClosedError("a submission holds the answers of one questionnaire")
+        ((ref, block_index, occasion),) = keys
+        if isinstance(act, Questionnaire):
+            q = act.info()
+            if (q["questionnaire"], q["block_index"], q["occasion"]) == (
+                ref,
+                block_index,
+                occasion,
+            ):
+                return ref, occasion
+        last = self.last
+        if isinstance(last, Questionnaire) and last.outcome in ("skipped", "declined"):
+            who = "the clinician skipped it" if last.outcome == "skipped" else "it was declined"
+            raise QuestionnaireClosedError(
+                f"This questionnaire was closed before your answers arrived ({who});"
+                " your answers were not stored."
+            )
+        raise QuestionnaireClosedError(
+            "This questionnaire is not open now; your answers were not stored."
+        )
+
     def questionnaire_answered(self, t_s: float, ref: str, occasion: int | None) -> None:
+        last = self.last
+        if (
+            not isinstance(self.activity, Questionnaire)
+            and isinstance(last, Questionnaire)
+            and last.outcome == "completed"
+            and last.step.ref == ref
+            and (occasion is None or last.occasion == occasion)
+        ):
+            return  # closed when its answers were stored (Engine.store_answers)
         act = self._waiting_questionnaire()
         act.answered(t_s, self.session, ref, occasion)
         self._ended(act, t_s)
@@ -270,7 +397,7 @@ class SessionRunner:
     def frame(self, t_s: float) -> dict[str, Any]:
         return {} if self.activity is None else self.activity.frame(t_s)
 
-    def screen(self) -> tuple:
+    def screen(self) -> Screen:
         return BLANK_SCREEN if self.activity is None else self.activity.screen()
 
     def normalizer(self) -> Any:
@@ -280,6 +407,7 @@ class SessionRunner:
             return act.normalizer
         return self.session.normalizer
 
-    def _session_changed(self, t_s: float) -> None:
+    def session_changed(self, t_s: float) -> None:
+        """Publish the "session" payload (after any change of phase, activity or source)."""
         s = self.session
         s.publish("session", {"session_id": s.session_id, "t_s": t_s, **self.describe()})

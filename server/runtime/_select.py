@@ -8,18 +8,35 @@ given a callable that returns what the participant's page shows now.
 
 from __future__ import annotations
 
+import threading
 import warnings
+from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from server.runtime._activity import CommandRefusedError
-from server.runtime._clock import MonotonicClock
+from server.runtime._clock import Clock, MonotonicClock
+from server.runtime._config import EngineConfig
 from server.runtime._frontend import EmgFrontEnd
+from server.runtime._sources import SourceFactory
+from server.runtime.commands import SelectSource
 from server.runtime.ports import Scene
 from server.storage import ConnectionEvent, SourceSettings
 
 if TYPE_CHECKING:
     from server.runtime._runner import SessionRunner
-    from server.runtime.engine import Engine
+
+
+@dataclass(frozen=True, slots=True)
+class SourceContext:
+    """What selecting a source needs of the engine: its seam, clock, settings, data
+    folder and the lock that guards the live state (held only for the swap)."""
+
+    factory: SourceFactory
+    clock: Clock
+    config: EngineConfig
+    data_dir: Path
+    lock: threading.RLock
 
 
 class ScenePublisher:
@@ -28,7 +45,7 @@ class ScenePublisher:
     def __init__(self, scene: Scene) -> None:
         self.scene = scene
 
-    def publish(self, topic: str, payload: dict) -> None:
+    def publish(self, topic: str, payload: dict[str, Any]) -> None:
         self.scene.update(**payload)
 
 
@@ -52,7 +69,7 @@ def screen_of(session: Any) -> Any:
 
 def connection_event(s: Any, kind: str, ev: Any) -> None:
     """Store a source connection event and publish it on "events" (as ``source_<kind>``)."""
-    t = s.time(ev.t_s) if s.frontend is None or s.frontend._same_clock else None
+    t = s.time(ev.t_s) if s.frontend is None or s.frontend.same_clock else None
     try:
         s.writer.connection_event(ConnectionEvent(kind, ev.kind, t, ev.detail))
     except Exception as exc:
@@ -60,14 +77,13 @@ def connection_event(s: Any, kind: str, ev: Any) -> None:
     s.emit(f"source_{ev.kind}", t, {"source": kind, "detail": ev.detail}, store=False)
 
 
-def select_source(engine: Engine, runner: SessionRunner, cmd: Any) -> float:
+def select_source(ctx: SourceContext, runner: SessionRunner, cmd: SelectSource) -> float:
     """Build, start and swap in the source of ``cmd``; returns the session time."""
     s = runner.session
     if runner.activity is not None and not runner.activity.paused:
         raise CommandRefusedError(f"pause {runner.activity.phase} before changing the source")
-    source = engine._source_factory(
-        cmd.kind, dict(cmd.settings), engine.clock.now, engine.data_root.path
-    )
+    clock = ctx.clock
+    source = ctx.factory(cmd.kind, dict(cmd.settings), clock.now, ctx.data_dir)
     if hasattr(source, "attach_screen"):  # a virtual participant looks at the screen
         source.attach_screen(screen_of(s))
     if int(source.n_channels) != s.n_channels:
@@ -75,7 +91,7 @@ def select_source(engine: Engine, runner: SessionRunner, cmd: Any) -> float:
             f"source has {source.n_channels} channels; the session records {s.n_channels}"
         )
     source.start()  # may block (LSL resolve): caller's thread, no lock
-    cfg = engine.config
+    cfg = ctx.config
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         fe = EmgFrontEnd(
@@ -87,13 +103,14 @@ def select_source(engine: Engine, runner: SessionRunner, cmd: Any) -> float:
         )
     threaded = cfg.frontend_thread
     if threaded is None:
-        threaded = isinstance(engine.clock, MonotonicClock)
-    with engine._lock:
+        threaded = isinstance(clock, MonotonicClock)
+    with ctx.lock:
         old, s.frontend, s.source_kind = s.frontend, fe, cmd.kind
-        fe.watchdog.reset(engine.clock.now())
-        t = s.time(engine.clock.now())
+        s.virtual_participant = hasattr(source, "attach_screen")
+        fe.watchdog.reset(clock.now())
+        t = s.time(clock.now())
         if threaded:
-            fe.start_thread(engine.clock, cfg.reader_period_s)
+            fe.start_thread(clock, cfg.reader_period_s)
     if old is not None:
         try:
             old.stop()

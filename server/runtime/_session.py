@@ -18,6 +18,7 @@ import numpy as np
 
 from server.features import Normalizer
 from server.protocol import Protocol
+from server.runtime._activity import BLANK_SCREEN, Screen
 from server.runtime._buffer import RowBuffer
 from server.runtime._faults import FaultLog
 from server.runtime._streams import CUE_COLUMNS
@@ -59,6 +60,9 @@ class LiveSession:
         self.n_channels = n_channels
         self.frontend: Any = None  # EmgFrontEnd once a source is selected
         self.source_kind: str | None = None
+        # The source is a virtual participant (it looks at ``screen``): it acknowledges
+        # the task and presses Ready itself.
+        self.virtual_participant = False
         self.normalizer: Normalizer | None = None
         self.models: dict[str, dict[str, Any]] = {}
         self.tau_f_max_nm: dict[str, float] = {}
@@ -76,7 +80,7 @@ class LiveSession:
         self.t_sim_s = t_offset_s  # session time of the last simulated 1 ms step
         # What the participant's screen shows (cursor, target, cue, instruction); one
         # immutable tuple replaced each tick, so any thread may read it.
-        self.screen: tuple = (None, None, None, None)
+        self.screen: Screen = BLANK_SCREEN
 
     # ----- time -------------------------------------------------------------------------
 

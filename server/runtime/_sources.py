@@ -18,21 +18,25 @@ import numpy as np
 
 from server.acquisition import (
     EmgSource,
-    KeyboardMouseConfig,
     KeyboardMouseSource,
     LslSource,
     ReplaySource,
-    SyntheticEmgConfig,
     SyntheticSource,
     load_emg_csv,
     read_emg_xdf,
 )
+from server.runtime._source_settings import (
+    KeyboardSettings,
+    LslSettings,
+    MyoSettings,
+    ReplaySettings,
+    SourceSettingsError,
+    SyntheticSettings,
+    VirtualSettings,
+    validate_source_settings,
+)
 
 SourceFactory = Callable[[str, dict[str, Any], Callable[[], float], Path], EmgSource]
-
-
-class SourceSettingsError(ValueError):
-    """The settings of a selected source are invalid; the message names the field."""
 
 
 def _alternating_drives(period_s: float, level: float) -> Callable[[np.ndarray], np.ndarray]:
@@ -48,84 +52,63 @@ def _alternating_drives(period_s: float, level: float) -> Callable[[np.ndarray],
     return drives
 
 
-def _pop(settings: dict[str, Any], name: str, default: Any, kind: type) -> Any:
-    value = settings.pop(name, default)
-    try:
-        return kind(value) if value is not None else None
-    except (TypeError, ValueError):
-        raise SourceSettingsError(
-            f"settings.{name}: expected {kind.__name__}, got {value!r}"
-        ) from None
-
-
 def make_source(
     kind: str, settings: dict[str, Any], clock_fn: Callable[[], float], data_dir: Path
 ) -> EmgSource:
-    """A (not yet started) source of ``kind`` configured from ``settings``."""
-    s = dict(settings)
-    if kind == "keyboard":
-        cfg = KeyboardMouseConfig.model_validate(s.pop("config", {}))
-        source: EmgSource = KeyboardMouseSource(cfg, seed=_pop(s, "seed", 0, int), clock=clock_fn)
-    elif kind == "synthetic":
-        cfg_s = SyntheticEmgConfig.model_validate(s.pop("config", {}))
-        period = _pop(s, "period_s", 6.0, float)
-        level = _pop(s, "level", 0.6, float)
+    """A (not yet started) source of ``kind`` configured from ``settings``, every one of
+    them checked first (``_source_settings``; SourceSettingsError names the field)."""
+    cfg = validate_source_settings(kind, settings)
+    source: EmgSource
+    if isinstance(cfg, KeyboardSettings):
+        source = KeyboardMouseSource(cfg.config, seed=cfg.seed, clock=clock_fn)
+    elif isinstance(cfg, SyntheticSettings):
         source = SyntheticSource(
-            cfg_s,
-            _alternating_drives(period, level),
-            seed=_pop(s, "seed", 0, int),
+            cfg.config,
+            _alternating_drives(cfg.period_s, cfg.level),
+            seed=cfg.seed,
             clock=clock_fn,
             loop=True,
         )
-    elif kind == "lsl":
+    elif isinstance(cfg, LslSettings):
         source = LslSource(
-            name=_pop(s, "name", None, str),
-            stream_type=_pop(s, "stream_type", "EMG", str),
-            source_id=_pop(s, "source_id", None, str),
-            resolve_timeout_s=_pop(s, "resolve_timeout_s", 5.0, float),
+            name=cfg.name,
+            stream_type=cfg.stream_type,
+            source_id=cfg.source_id,
+            resolve_timeout_s=cfg.resolve_timeout_s,
             clock=clock_fn,
         )
-    elif kind == "replay":
+    elif isinstance(cfg, ReplaySettings):
         source = ReplaySource(
-            _recording(s, data_dir),
-            realtime=bool(s.pop("realtime", True)),
-            loop=bool(s.pop("loop", False)),
-            clock=clock_fn,
+            _recording(cfg, data_dir), realtime=cfg.realtime, loop=cfg.loop, clock=clock_fn
         )
-    elif kind == "myo":
+    elif isinstance(cfg, MyoSettings):
         from server.acquisition import MyoSource
 
-        source = MyoSource(tty=_pop(s, "tty", None, str), clock=clock_fn)
-    elif kind == "virtual":
-        source = _virtual_participant(s, clock_fn)
-    else:
+        source = MyoSource(tty=cfg.tty, clock=clock_fn)
+    elif isinstance(cfg, VirtualSettings):
+        source = _virtual_participant(cfg, clock_fn)
+    else:  # pragma: no cover (validate_source_settings knows every kind)
         raise SourceSettingsError(f"kind: unknown source kind {kind!r}")
-    if s:
-        raise SourceSettingsError(f"settings: unknown field(s) for {kind}: {sorted(s)}")
     return source
 
 
-def _recording(s: dict[str, Any], data_dir: Path) -> Any:
-    name = s.pop("file", None)
-    if not isinstance(name, str) or not name:
-        raise SourceSettingsError("settings.file: name of a recording under recordings/")
+def _recording(cfg: ReplaySettings, data_dir: Path) -> Any:
     base = (data_dir / "recordings").resolve()
-    path = (base / name).resolve()
+    path = (base / cfg.file).resolve()
     if base not in path.parents:
-        raise SourceSettingsError(f"settings.file: {name!r} is not under {base}")
+        # Name the folder relative to the data root: a browser never learns server paths.
+        raise SourceSettingsError(f"settings.file: {cfg.file!r} is not under recordings/")
     if path.suffix.lower() == ".xdf":
         return read_emg_xdf(path)
-    return load_emg_csv(path, fs_hz=_pop(s, "fs_hz", 200.0, float))
+    return load_emg_csv(path, fs_hz=cfg.fs_hz)
 
 
-def _virtual_participant(s: dict[str, Any], clock_fn: Callable[[], float]) -> EmgSource:
+def _virtual_participant(cfg: VirtualSettings, clock_fn: Callable[[], float]) -> EmgSource:
     """The virtual participant of ``server.participants`` (issue 4), when it exists."""
     try:
-        from server.participants import make_virtual_source  # type: ignore[attr-defined]
+        from server.participants import make_virtual_source
     except ImportError as exc:
         raise SourceSettingsError(
             "kind 'virtual': server.participants.make_virtual_source is not available"
         ) from exc
-    settings = dict(s)
-    s.clear()
-    return make_virtual_source(settings, clock=clock_fn)
+    return make_virtual_source(cfg.model_dump(), clock=clock_fn)

@@ -18,7 +18,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
-from server.runtime.ports import Trainer
+from server.runtime.ports import ProgressCallback, Trainer
 
 
 class TrainingCancelledError(RuntimeError):
@@ -30,7 +30,7 @@ class TrainingOutcome:
     """The end of a training run: ``model`` on success, else ``error`` (message)."""
 
     method: str
-    model: dict | None
+    model: dict[str, Any] | None
     error: str | None
     cancelled: bool
     duration_s: float
@@ -77,7 +77,7 @@ class TrainingJob:
 
     def _run(self) -> None:
         t0 = time.monotonic()
-        model: dict | None = None
+        model: dict[str, Any] | None = None
         error: str | None = None
         try:
             model = self._trainer.train(self.method, self._dataset, self._progress)
@@ -120,7 +120,7 @@ class ProcessTrainer:
         self.trainer = trainer
         self.timeout_s = float(timeout_s)
 
-    def train(self, method: str, dataset: Any, progress_cb: Any) -> dict:
+    def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict[str, Any]:
         import multiprocessing as mp
         import queue as queue_mod
 
@@ -146,7 +146,8 @@ class ProcessTrainer:
                 if kind == "progress":
                     progress_cb(value)  # raises TrainingCancelledError on abort
                 elif kind == "done":
-                    return value
+                    model: dict[str, Any] = value
+                    return model
                 else:
                     raise RuntimeError(value)
         finally:

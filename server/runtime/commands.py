@@ -8,14 +8,24 @@ incoming JSON message with ``parse_command`` and hands it to
 Every command may carry an optional ``session_id``: when given, the engine
 refuses the command unless it names the session currently open, so a stale
 dashboard tab cannot act on the wrong session.
+
+Adding a command (one model per command, all in this module):
+
+1. a ``_Cmd`` subclass here with ``type: Literal["my_command"] = "my_command"`` and its
+   validated fields (units in names, bounds in ``Field``);
+2. add the class to the ``Command`` union (``COMMAND_TYPES`` is derived from it);
+3. if the participant may send it, add its type to ``_PARTICIPANT_ONLY`` (clinicians
+   may send every other command; observers none);
+4. a ``case MyCommand():`` in ``Engine._dispatch`` (``server.runtime.engine``): its
+   final ``assert_never`` makes mypy (``make test``) fail until the case exists.
 """
 
 from __future__ import annotations
 
 from enum import StrEnum
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, JsonValue, TypeAdapter
 
 SourceKind = Literal["keyboard", "virtual", "synthetic", "lsl", "replay", "myo"]
 
@@ -48,6 +58,9 @@ class SelectSource(_Cmd):
     type: Literal["select_source"] = "select_source"
     kind: SourceKind
     settings: dict[str, Any] = Field(default_factory=dict)
+    # Changing the source after calibration or training is refused unless confirmed
+    # (the normaliser and the models were fitted to the signals of the previous one).
+    confirm: bool = False
 
 
 class SignalCheck(_Cmd):
@@ -90,6 +103,33 @@ class Resume(_Cmd):
 
 class Abort(_Cmd):
     type: Literal["abort"] = "abort"
+
+
+class AbortAndRepeat(_Cmd):
+    """Abort the running trial (stored as "aborted", reason "abort_and_repeat") and run
+    it again as a new attempt; refused unless ``confirm`` is true."""
+
+    type: Literal["abort_and_repeat"] = "abort_and_repeat"
+    confirm: bool = False
+
+
+class Report(_Cmd):
+    """Run the analysis of the open session on the server (progress on "progress",
+    kind "report"); the report is then served at ``/sessions/<id>/report``."""
+
+    type: Literal["report"] = "report"
+
+
+class TaskShown(_Cmd):
+    """The participant's page shows the task (canvas, cursor): trials may start.
+
+    ``trial_index`` (0-based, as in the session payload) names the trial the page is
+    ready for; an acknowledgement for an earlier trial is stale and refused."""
+
+    type: Literal["task_shown"] = "task_shown"
+    trial_index: int | None = Field(
+        default=None, ge=0, le=100_000, validation_alias=AliasChoices("trial_index", "trial")
+    )
 
 
 class NextStep(_Cmd):
@@ -144,29 +184,23 @@ Command = Annotated[
     | NextStep
     | Ready
     | DeclineQuestionnaire
-    | SkipQuestionnaire,
+    | SkipQuestionnaire
+    | AbortAndRepeat
+    | Report
+    | TaskShown,
     Field(discriminator="type"),
 ]
 
+# Commands that start an activity (``SessionRunner.prepare``) and controls of the running
+# one (``SessionRunner.control``).
+StartCommand = SignalCheck | StartCalibration | StartAcquisition | Train | StartBlock | NextStep
+ControlKind = Literal["pause", "resume", "abort", "redo_repetition", "ready"]
+
 _ADAPTER: TypeAdapter[Command] = TypeAdapter(Command)
 
-COMMAND_TYPES: tuple[str, ...] = (
-    "create_session",
-    "open_session",
-    "select_source",
-    "signal_check",
-    "start_calibration",
-    "start_acquisition",
-    "redo_repetition",
-    "train",
-    "start_block",
-    "pause",
-    "resume",
-    "abort",
-    "next_step",
-    "ready",
-    "decline_questionnaire",
-    "skip_questionnaire",
+# Every command's ``type``, in union order (derived: the union is the only list).
+COMMAND_TYPES: tuple[str, ...] = tuple(
+    str(model.model_fields["type"].default) for model in get_args(get_args(Command)[0])
 )
 
 
@@ -184,10 +218,11 @@ class Role(StrEnum):
 
 
 # Who may send what. Observers are read-only. Participants may only say they are
-# ready (instructions page) and decline the questionnaire put to them; they never
+# ready (instructions page), that their page shows the task, and decline the
+# questionnaire put to them; they never
 # drive the protocol otherwise or learn the method. The clinician skips a
 # questionnaire with its own command, so the record says who ended it.
-_PARTICIPANT_ONLY = frozenset({"ready", "decline_questionnaire"})
+_PARTICIPANT_ONLY = frozenset({"ready", "decline_questionnaire", "task_shown"})
 ALLOWED_COMMANDS: dict[Role, frozenset[str]] = {
     Role.CLINICIAN: frozenset(COMMAND_TYPES) - _PARTICIPANT_ONLY,
     Role.PARTICIPANT: _PARTICIPANT_ONLY,
@@ -205,9 +240,9 @@ def is_allowed(role: Role | str, command_type: str) -> bool:
 
 
 class CommandResult(BaseModel):
-    """The engine's answer to a command; ``data`` is JSON-ready."""
+    """The engine's answer to a command; ``data`` is JSON (e.g. ``{"session_id", "phase"}``)."""
 
     model_config = ConfigDict(frozen=True)
     ok: bool
     message: str = ""
-    data: dict[str, Any] = Field(default_factory=dict)
+    data: dict[str, JsonValue] = Field(default_factory=dict)

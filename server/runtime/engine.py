@@ -17,13 +17,17 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, assert_never
 
+from pydantic import JsonValue
+
+from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._act_questionnaire import DeclinedBy
 from server.runtime._activity import CommandRefusedError
+from server.runtime._allowed import AllowedCommand, SessionFacts, allowed_commands, refusal
 from server.runtime._clock import Clock, MonotonicClock
 from server.runtime._config import EngineConfig
 from server.runtime._faults import FaultLog
@@ -35,21 +39,51 @@ from server.runtime._lifecycle import close_session, create_session, open_sessio
 from server.runtime._loop import LoopRunner, TickInfo
 from server.runtime._pump import PublishPump
 from server.runtime._runner import RunnerDeps, SessionRunner
-from server.runtime._select import ScenePublisher, select_source, session_dataset
+from server.runtime._select import (
+    ScenePublisher,
+    SourceContext,
+    select_source,
+    session_dataset,
+)
 from server.runtime._sources import SourceFactory, make_source
 from server.runtime._ticker import Ticker
-from server.runtime.commands import Command, CommandResult, Role, is_allowed
-from server.runtime.ports import Publisher, Scene, Trainer
+from server.runtime.commands import (
+    Abort,
+    AbortAndRepeat,
+    Command,
+    CommandResult,
+    CreateSession,
+    DeclineQuestionnaire,
+    NextStep,
+    OpenSession,
+    Pause,
+    Ready,
+    RedoRepetition,
+    Report,
+    Resume,
+    Role,
+    SelectSource,
+    SignalCheck,
+    SkipQuestionnaire,
+    StartAcquisition,
+    StartBlock,
+    StartCalibration,
+    StartCommand,
+    TaskShown,
+    Train,
+    is_allowed,
+)
+from server.runtime.ports import (
+    JsonObject,
+    Publisher,
+    Scene,
+    SessionSummary,
+    StatsReport,
+    Trainer,
+)
 from server.storage import Answer, DataRoot
 
 _log = logging.getLogger(__name__)
-
-_STARTS = ("signal_check", "start_calibration", "start_acquisition", "train", "start_block")
-_CONTROLS = ("pause", "resume", "abort", "redo_repetition", "ready")
-_DECLINES: dict[str, DeclinedBy] = {
-    "decline_questionnaire": "participant",
-    "skip_questionnaire": "clinician",
-}
 
 
 class Engine:
@@ -93,7 +127,13 @@ class Engine:
             dataset_builder=dataset_builder or session_dataset,
             inline_training=cfg.inline_training,
         )
-        self._source_factory = source_factory or make_source
+        self._sources = SourceContext(
+            factory=source_factory or make_source,
+            clock=self.clock,
+            config=self.config,
+            data_dir=self.data_root.path,
+            lock=self._lock,
+        )
         self.runner: SessionRunner | None = None
         self.ticker = Ticker(
             step_s=cfg.step_s,
@@ -213,64 +253,105 @@ class Engine:
             )
         return runner
 
+    def allowed_commands(self) -> list[AllowedCommand]:
+        """What the clinician may send now, with the reason of each refusal."""
+        with self._lock:
+            runner = self.runner
+            if runner is None:
+                return allowed_commands(SessionFacts(open=False))
+            return runner.allowed_commands()
+
+    def _refusal(self, cmd: Command) -> str | None:
+        with self._lock:
+            runner = self.runner
+            facts = SessionFacts(open=False) if runner is None else runner.facts()
+        return refusal(facts, cmd)
+
     def _dispatch(self, cmd: Command) -> CommandResult:
-        kind = cmd.type
-        if kind in ("create_session", "open_session"):
+        if not isinstance(cmd, CreateSession | OpenSession):
+            self._current(cmd)  # a stale tab naming another session learns that first
+        reason = self._refusal(cmd)  # the rule the snapshot shows, before anything starts
+        if reason is not None:
+            return CommandResult(ok=False, message=reason, data=self._brief())
+        if isinstance(cmd, CreateSession | OpenSession):
             return self._swap_session(cmd)
         runner = self._current(cmd)
-        if kind == "select_source":
-            return self._select_source(runner, cmd)
-        if kind in _STARTS or kind == "next_step":
-            args = {k: getattr(cmd, k) for k in ("method", "index") if hasattr(cmd, k)}
-            with self._lock:  # a dataset read from the store must see every sample
-                runner.session.flush_rows()
-            activity = runner.prepare(kind, **args)  # slow parts, no lock
-            with self._lock:
-                runner.begin(activity, self._now())
-            return CommandResult(ok=True, message=f"{activity.phase} started", data=self._brief())
-        if kind in _CONTROLS:
-            with self._lock:
-                runner.control(kind, self._now())
-            return CommandResult(ok=True, message=kind, data=self._brief())
-        if kind in _DECLINES:
-            at_utc = datetime.now(UTC).isoformat(timespec="microseconds")
-            with self._lock:
-                runner.questionnaire_declined(
-                    self._now(), by=_DECLINES[kind], at_utc=at_utc, ref=cmd.questionnaire_id,
-                    block_index=cmd.block_index, occasion=cmd.occasion, reason=cmd.reason,
-                )  # fmt: skip
-            outcome = "declined" if kind == "decline_questionnaire" else "skipped"
-            return CommandResult(ok=True, message=f"questionnaire {outcome}", data=self._brief())
-        raise CommandRefusedError(f"unknown command {kind}")
+        match cmd:
+            case SelectSource():
+                t = select_source(self._sources, runner, cmd)
+                runner.session_changed(t)
+                return self._ok(f"source {cmd.kind} connected")
+            case SignalCheck() | StartCalibration() | StartAcquisition() | Train() | StartBlock():
+                return self._start(runner, cmd)
+            case NextStep():
+                return self._start(runner, cmd)
+            case Pause() | Resume() | Abort() | RedoRepetition() | Ready():
+                with self._lock:
+                    runner.control(cmd.type, self._now())
+                return self._ok(cmd.type)
+            case DeclineQuestionnaire() | SkipQuestionnaire():
+                by: DeclinedBy = (
+                    "participant" if isinstance(cmd, DeclineQuestionnaire) else "clinician"
+                )
+                at_utc = datetime.now(UTC).isoformat(timespec="microseconds")
+                with self._lock:
+                    runner.questionnaire_declined(
+                        self._now(), by=by, at_utc=at_utc, ref=cmd.questionnaire_id,
+                        block_index=cmd.block_index, occasion=cmd.occasion, reason=cmd.reason,
+                    )  # fmt: skip
+                outcome = "declined" if by == "participant" else "skipped"
+                return self._ok(f"questionnaire {outcome}")
+            case TaskShown():
+                with self._lock:
+                    runner.task_shown(self._now(), cmd.trial_index)
+                return self._ok("task shown")
+            case AbortAndRepeat():
+                with self._lock:
+                    runner.abort_and_repeat(self._now())
+                return self._ok("trial aborted; it runs again")
+            case Report():
+                raise CommandRefusedError("unknown command report")  # not wired yet
+            case _:
+                assert_never(cmd)
 
-    def _brief(self) -> dict[str, Any]:
+    def _start(self, runner: SessionRunner, cmd: StartCommand) -> CommandResult:
+        with self._lock:  # a dataset read from the store must see every sample
+            runner.session.flush_rows()
+        activity = runner.prepare(cmd)  # slow parts, no lock
+        with self._lock:
+            runner.begin(activity, self._now())
+        return self._ok(f"{activity.phase} started")
+
+    def _ok(self, message: str) -> CommandResult:
+        return CommandResult(ok=True, message=message, data=self._brief())
+
+    def _brief(self) -> dict[str, JsonValue]:
         runner = self.runner
         if runner is None:
             return {"phase": "idle"}
         return {"session_id": runner.session.session_id, "phase": runner.phase}
 
-    def _swap_session(self, cmd: Command) -> CommandResult:
+    def _swap_session(self, cmd: CreateSession | OpenSession) -> CommandResult:
         old = self.runner
         if old is not None and old.activity is not None:
             raise CommandRefusedError(
                 f"{old.activity.phase} is running in the open session; abort it"
             )
         cfg = self.config
-        common = {
-            "clock_t0_s": self.clock.now(),
-            "publish": self._publish,
-            "faults": self.faults,
-            "deps": self._deps,
-        }
-        if cmd.type == "create_session":
+        t0_s = self.clock.now()
+        if isinstance(cmd, CreateSession):
             runner = create_session(
                 self.data_root, cfg.protocols_dir, cmd.participant_code, cmd.protocol,
-                runtime_meta=cfg.describe(), **common,
+                runtime_meta=cfg.describe(), clock_t0_s=t0_s, publish=self._publish,
+                faults=self.faults, deps=self._deps,
             )  # fmt: skip
         else:
             if old is not None and old.session.session_id == cmd.session_id:
                 return CommandResult(ok=True, message="already open", data=self._brief())
-            runner = open_session(self.data_root, cmd.session_id, **common)
+            runner = open_session(
+                self.data_root, cmd.session_id, clock_t0_s=t0_s, publish=self._publish,
+                faults=self.faults, deps=self._deps,
+            )  # fmt: skip
         with self._lock:
             self.runner = runner
             self.ticker.reset()
@@ -278,19 +359,14 @@ class Engine:
             close_session(old)
         if self.loop.running and self.config.gc_freeze:
             gc_freeze()  # the new session's objects (protocol, store, plan) are long-lived
-        runner._session_changed(runner.session.time(self.clock.now()))
-        return CommandResult(
-            ok=True, message=f"session {runner.session.session_id} open", data=self._brief()
-        )
-
-    def _select_source(self, runner: SessionRunner, cmd: Any) -> CommandResult:
-        t = select_source(self, runner, cmd)
-        runner._session_changed(t)
-        return CommandResult(ok=True, message=f"source {cmd.kind} connected", data=self._brief())
+        runner.session_changed(runner.session.time(self.clock.now()))
+        return self._ok(f"session {runner.session.session_id} open")
 
     # ----- other entry points -----------------------------------------------------------
 
-    def virtual_input(self, session_id: str, msg: Any) -> bool:
+    def virtual_input(
+        self, session_id: str, msg: VirtualEmgInput | Mapping[str, object] | str | bytes
+    ) -> bool:
         """Feed a keyboard/mouse message to the open session's source (``update(msg)``).
 
         Returns False if it was dropped as stale; raises ValueError for a malformed
@@ -317,12 +393,23 @@ class Engine:
         Serialised with the commands, so the session cannot be closed meanwhile.
         Raises ``DuplicateAnswerError`` (a ``ValueError``) if an item of this
         questionnaire, block and occasion was already stored; ``OSError`` from storage.
-        This only stores: ``questionnaire_answered`` then lets the protocol continue.
+        For the open session the form must be the one waiting (else
+        ``QuestionnaireClosedError``, nothing stored); storing closes it (the protocol
+        continues), so the later ``questionnaire_answered`` call only confirms.
         """
         with self._command_lock:
             runner = self.runner
             if runner is not None and runner.session.session_id == session_id:
-                return int(runner.session.writer.append_answers(answers, wait=True).result())
+                # Checked, stored and closed under the command lock: a skip racing this
+                # submission comes either before (the answers are refused with
+                # QuestionnaireClosedError, nothing stored) or after (the skip is refused:
+                # no questionnaire is waiting) -- never both, never lost silently.
+                with self._lock:
+                    ref, occasion = runner.questionnaire_open_for(answers)
+                n = int(runner.session.writer.append_answers(answers, wait=True).result())
+                with self._lock:
+                    runner.questionnaire_answered(self._now(), ref, occasion)
+                return n
             store = self.data_root.open_session(session_id)
             with store.writer() as writer:
                 return int(writer.append_answers(answers, wait=True).result())
@@ -341,7 +428,7 @@ class Engine:
         except CommandRefusedError as exc:
             return CommandResult(ok=False, message=str(exc))
 
-    def snapshot(self, session_id: str | None = None) -> dict[str, Any]:
+    def snapshot(self, session_id: str | None = None) -> JsonObject:
         """Full state for a (re)connecting client (JSON-ready)."""
         with self._lock:
             runner = self.runner
@@ -352,6 +439,7 @@ class Engine:
                 return {
                     "open": False, "session_id": session_id, "phase": "idle", "loop": loop,
                     "health": self.health.latest,
+                    "allowed_commands": allowed_commands(SessionFacts(open=False)),
                 }  # fmt: skip
             s = runner.session
             rp = s.resume_point
@@ -360,6 +448,7 @@ class Engine:
                 "session_id": s.session_id,
                 "session": {**s.describe(), **runner.describe()},
                 **runner.describe(),
+                "allowed_commands": runner.allowed_commands(),
                 "progress": s.last_progress,
                 "progress_by_kind": dict(s.progress),
                 "state": self.ticker.last_frame,
@@ -375,24 +464,22 @@ class Engine:
                 },
             }  # fmt: skip
 
-    def sessions(self) -> list[dict[str, Any]]:
+    def sessions(self) -> list[SessionSummary]:
         """Every session under the data root, the open one marked with its phase."""
         runner = self.runner
         open_id = None if runner is None else runner.session.session_id
-        out = []
-        for info in self.data_root.list_sessions():
-            out.append(
-                {
-                    "session_id": info.session_id,
-                    "participant_code": info.participant_code,
-                    "created_utc": info.created_utc,
-                    "open": info.session_id == open_id,
-                    "phase": runner.phase if info.session_id == open_id and runner else None,
-                }
+        return [
+            SessionSummary(
+                session_id=info.session_id,
+                participant_code=info.participant_code,
+                created_utc=info.created_utc,
+                open=info.session_id == open_id,
+                phase=runner.phase if info.session_id == open_id and runner else None,
             )
-        return out
+            for info in self.data_root.list_sessions()
+        ]
 
-    def stats(self) -> dict[str, Any]:
+    def stats(self) -> StatsReport:
         """Loop timing, publisher counters, fault counts (for the dashboard and benchmarks)."""
         return {
             "loop": self.loop.stats().as_dict(),

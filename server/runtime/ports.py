@@ -23,8 +23,15 @@ says ``_deg``):
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, Protocol, runtime_checkable
+from collections.abc import Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+
+from pydantic import BaseModel, ConfigDict
+
+if TYPE_CHECKING:  # only for annotations: the engine modules import this one
+    from server.acquisition.keyboard import VirtualEmgInput
+    from server.runtime.commands import Command, CommandResult, Role
+    from server.storage import Answer
 
 TOPICS: tuple[str, ...] = ("state", "events", "progress", "session", "health")
 
@@ -71,3 +78,76 @@ class Trainer(Protocol):
     """
 
     def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict: ...
+
+
+# ----- the engine's API (implemented by Engine, EngineProcess and the tests' doubles) -----
+
+JsonObject = dict[str, Any]
+"""A JSON-ready mapping (snapshots until they are typed payloads)."""
+
+StatsReport = Mapping[str, object]
+"""Diagnostics for the dashboard and benchmarks (loop timing, counters; JSON-ready)."""
+
+
+class SessionSummary(BaseModel):
+    """One stored session as ``EngineAPI.sessions`` lists it."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    session_id: str
+    participant_code: str
+    created_utc: str
+    open: bool = False
+    phase: str | None = None  # the open session's phase, None for the others
+
+
+@runtime_checkable
+class EngineAPI(Protocol):
+    """What the web layer, the CLI and the tools may ask of an engine.
+
+    ``Engine`` (in-process), ``EngineProcess`` (the same engine in a child process) and
+    every test double implement it; ``tests/runtime/test_contract.py`` assigns each to a
+    variable of this type, so mypy (``make test``) checks that they conform. Calls come
+    from any thread; none of them waits for the loop.
+    """
+
+    def start(self) -> None:
+        """Start the loop (idempotent)."""
+        ...
+
+    def stop(self) -> None:
+        """Stop the loop and close the open session (everything stored is committed)."""
+        ...
+
+    def handle(self, command: Command, role: Role) -> CommandResult:
+        """Apply one command if ``role`` may send it; never raises (refusals are results)."""
+        ...
+
+    def snapshot(self, session_id: str | None = None) -> JsonObject:
+        """The full state for a (re)connecting client (``session_id``: only if it is open)."""
+        ...
+
+    def sessions(self) -> list[SessionSummary]:
+        """Every session under the data root; the open one is marked with its phase."""
+        ...
+
+    def virtual_input(
+        self, session_id: str, msg: VirtualEmgInput | Mapping[str, object] | str | bytes
+    ) -> bool:
+        """Feed a keyboard/mouse message to the open session's source; False if stale,
+        ``ValueError`` if malformed or the session is not open or takes no input."""
+        ...
+
+    def store_answers(self, session_id: str, answers: Sequence[Answer]) -> int:
+        """Store one questionnaire submission atomically (waits for the commit); returns
+        the number of items; ``DuplicateAnswerError`` (a ValueError) when already stored."""
+        ...
+
+    def questionnaire_answered(
+        self, session_id: str, questionnaire: str, occasion: int | None = None
+    ) -> CommandResult:
+        """The answers of the waiting questionnaire are stored: the protocol goes on."""
+        ...
+
+    def stats(self) -> StatsReport:
+        """Loop timing, publisher counters and fault counts."""
+        ...

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from server.acquisition.keyboard import VirtualEmgInput
+from server.runtime._activity import QuestionnaireClosedError
 from server.runtime._config import EngineConfig
 from server.runtime._engine_child import SCENE_TOPIC, child_main, default_engine
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
@@ -295,6 +296,8 @@ class EngineProcess:
         kind, message = rest
         if kind == "DuplicateAnswerError":  # the API tells the participant "already recorded"
             raise DuplicateAnswerError(message)
+        if kind == "QuestionnaireClosedError":  # skipped a moment before the answers came
+            raise QuestionnaireClosedError(message)
         if kind in ("ValueError", "ValidationError", "VirtualEmgInputError"):
             raise ValueError(message)
         if kind in ("OSError", "FileNotFoundError", "PermissionError"):

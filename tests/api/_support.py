@@ -13,17 +13,19 @@ import re
 import socket
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import uvicorn
 
+from server.acquisition.keyboard import VirtualEmgInput
 from server.api import Settings
 from server.intent import StepSignals  # the real type: the double cannot drift from it
 from server.protocol import load_protocol
-from server.runtime.commands import CommandResult, Role, is_allowed
+from server.runtime.commands import Command, CommandResult, Role, is_allowed
+from server.runtime.ports import JsonObject, ProgressCallback, SessionSummary, StatsReport
 from server.storage import Answer, DataRoot
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "api"
@@ -60,8 +62,8 @@ class FakeEngine:
 
     def __init__(self, root: DataRoot) -> None:
         self.root = root
-        self.handled: list[tuple[Any, str]] = []
-        self.virtual: list[tuple[str, Any]] = []
+        self.handled: list[tuple[Command, str]] = []
+        self.virtual: list[tuple[str, object]] = []
         self.answered: list[tuple[str, str, int | None]] = []
         self.stored: list[tuple[str, list[Answer]]] = []  # store_answers calls
         self.snap: dict[str, Any] = {"open": False, "phase": "idle"}
@@ -78,12 +80,12 @@ class FakeEngine:
     def stop(self) -> None:
         self.stopped = True
 
-    def snapshot(self, session_id: str | None = None) -> dict:
+    def snapshot(self, session_id: str | None = None) -> JsonObject:
         if session_id is not None and self.snap.get("session_id") != session_id:
             return {"open": False, "session_id": session_id, "phase": "idle"}
         return dict(self.snap)
 
-    def handle(self, command: Any, role: Role | str) -> CommandResult:
+    def handle(self, command: Command, role: Role | str) -> CommandResult:
         if not is_allowed(role, command.type):
             return CommandResult(ok=False, message=f"role {role} may not send {command.type}")
         self.handled.append((command, str(role)))
@@ -91,23 +93,26 @@ class FakeEngine:
             self.snap["questionnaire"] = None  # the protocol goes on, as the engine's does
         return CommandResult(ok=True, message=f"{command.type} done")
 
-    def virtual_input(self, session_id: str, msg: Any) -> bool:
+    def virtual_input(
+        self, session_id: str, msg: VirtualEmgInput | Mapping[str, object] | str | bytes
+    ) -> bool:
         if self.refuse_virtual or self.snap.get("session_id") != session_id:
             raise ValueError(f"session {session_id!r} is not open")
         self.virtual.append((session_id, msg))
         return True
 
-    def sessions(self) -> list[dict]:
+    def sessions(self) -> list[SessionSummary]:
         return [
-            {
-                "session_id": s.session_id,
-                "participant_code": s.participant_code,
-                "created_utc": s.created_utc,
-                "open": False,
-                "phase": None,
-            }
+            SessionSummary(
+                session_id=s.session_id,
+                participant_code=s.participant_code,
+                created_utc=s.created_utc,
+            )
             for s in self.root.list_sessions()
         ]
+
+    def stats(self) -> StatsReport:
+        return {"loop": {}, "handled": len(self.handled)}
 
     def store_answers(self, session_id: str, answers: Sequence[Answer]) -> int:
         """Like ``Engine.store_answers`` for a session it has not open: a short-lived
@@ -116,7 +121,9 @@ class FakeEngine:
         with self.root.open_session(session_id).writer() as writer:
             return int(writer.append_answers(answers, wait=True).result())
 
-    def questionnaire_answered(self, session_id: str, q: str, occasion: int | None = None):
+    def questionnaire_answered(
+        self, session_id: str, q: str, occasion: int | None = None
+    ) -> CommandResult:
         self.answered.append((session_id, q, occasion))
         self.snap["questionnaire"] = None
         return CommandResult(ok=True, message="questionnaire recorded")
@@ -124,8 +131,8 @@ class FakeEngine:
 
 def fake_engine_factory(holder: dict[str, Any]) -> Callable[..., FakeEngine]:
     def factory(settings: Settings, root: DataRoot, hub: Any, scene: Any) -> FakeEngine:
-        holder["engine"] = FakeEngine(root)
-        return holder["engine"]
+        engine = holder["engine"] = FakeEngine(root)
+        return engine
 
     return factory
 
@@ -141,7 +148,7 @@ def login(client: Any, user: str = "admin", password: str = PASSWORD) -> str:
         follow_redirects=False,
     )
     assert resp.status_code == 303, resp.text
-    return client.get("/api/me").json()["csrf_token"]
+    return str(client.get("/api/me").json()["csrf_token"])
 
 
 def wait_until(condition: Callable[[], bool], timeout_s: float = 10.0) -> bool:
@@ -223,7 +230,7 @@ class FollowerController:
 class InstantTrainer:
     """Trainer port double: reports two progress steps and returns a follower model."""
 
-    def train(self, method: str, dataset: Any, progress_cb: Callable[[dict], None]) -> dict:
+    def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict[str, Any]:
         for n in (5, 10):
             progress_cb(
                 {"evaluations": n, "max_evaluations": 10, "best_cost": 1.0 / n, "eta_s": 0.0}

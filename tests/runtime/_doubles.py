@@ -23,6 +23,8 @@ from server.acquisition import (
     virtual_drives,
 )
 from server.intent import StepSignals  # the real type, so the double cannot drift from it
+from server.runtime import Role, parse_command
+from server.runtime.ports import ProgressCallback
 
 
 class SimpleController:
@@ -79,7 +81,7 @@ class FakeTrainer:
     def __init__(self) -> None:
         self.calls: list[tuple[str, Any]] = []
 
-    def train(self, method: str, dataset: Any, progress_cb: Any) -> dict:
+    def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict[str, Any]:
         self.calls.append((method, dataset))
         progress_cb({"evaluations": 1, "max_evaluations": 2, "best_cost": 0.5, "eta_s": 1.0})
         progress_cb({"evaluations": 2, "max_evaluations": 2, "best_cost": 0.1, "eta_s": 0.0})
@@ -90,15 +92,15 @@ class Recorder:
     """A Publisher that keeps everything (use with synchronous publishing)."""
 
     def __init__(self) -> None:
-        self.items: list[tuple[str, dict]] = []
-        self.last_state: dict | None = None
+        self.items: list[tuple[str, dict[str, Any]]] = []
+        self.last_state: dict[str, Any] | None = None
 
-    def publish(self, topic: str, payload: dict) -> None:
+    def publish(self, topic: str, payload: dict[str, Any]) -> None:
         self.items.append((topic, payload))
         if topic == "state":
             self.last_state = payload
 
-    def of(self, topic: str, kind: str | None = None) -> list[dict]:
+    def of(self, topic: str, kind: str | None = None) -> list[dict[str, Any]]:
         return [p for t, p in self.items if t == topic and (kind is None or p.get("kind") == kind)]
 
 
@@ -121,6 +123,12 @@ class Hand:
         f = self.rec.last_state
         if runner is None or f is None or runner.session.frontend is None:
             return
+        act = runner.activity
+        if getattr(act, "awaiting_task_shown", False):  # like the page once it shows the task
+            self.engine.handle(
+                parse_command({"type": "task_shown", "trial_index": act.trial_index}),
+                Role.PARTICIPANT,
+            )
         phase = f.get("phase")
         instr = f.get("instruction") or ""
         w = 0.0
@@ -171,14 +179,14 @@ class SineSource(EmgSource):
     n_channels = 8
     channel_names = tuple(f"ch{i + 1}" for i in range(8))
 
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         return {"kind": "sine-test", "time_base": "source clock"}
 
     def start(self) -> None:
         self._schedule = SampleSchedule(self.fs_hz, self._clock())
         self._transition(ConnectionState.STREAMING, "connected", "sine test source")
 
-    def update(self, msg: dict) -> bool:
+    def update(self, msg: dict[str, Any]) -> bool:
         m = parse_virtual_emg(msg)
         if m.seq <= self.last_seq:
             return False
