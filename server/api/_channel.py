@@ -59,11 +59,13 @@ class Channel:
         role: str,
         key: str = "",
         queue_max: int = 256,
+        reserved: bool = False,
     ) -> None:
         self._send = send
         self.view = view
         self.role = role
         self.key = key  # link token or web-session key, for targeted closing
+        self.reserved = reserved  # admitted from reserved capacity (``_admission``)
         self.queue_max = int(queue_max)
         self._state: str | None = None
         self._queue: deque[tuple[str, str]] = deque()

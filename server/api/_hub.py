@@ -8,6 +8,13 @@ drain is scheduled yet, schedules one on the event loop with
 per topic (``seq`` = 1, 2, ...) and offers them to every client's
 :class:`Channel`, which never blocks either. So at most one callback per burst
 crosses threads, and a slow client delays nobody.
+
+The hub also knows every other live connection of the server: the observers' 3D
+relays (``add_relay``), which receive nothing from it but are counted against the
+connection caps and closed with the others by ``close_where`` (a revoked link,
+a logout). ``last_session_id`` is the session of the newest published frame or
+session message: the relays of a link tied to one session stop when another
+session's data starts to flow.
 """
 
 from __future__ import annotations
@@ -17,11 +24,27 @@ import contextlib
 import threading
 from collections import deque
 from collections.abc import Callable
+from typing import Protocol
 
 from server.api._channel import Channel, Outbound
 from server.runtime.ports import TOPICS
 
 PENDING_MAX = 10_000
+
+
+class Closable(Protocol):
+    """A live connection (a channel, or a 3D relay): closable by predicate."""
+
+    @property
+    def role(self) -> str: ...
+
+    @property
+    def key(self) -> str: ...
+
+    @property
+    def reserved(self) -> bool: ...
+
+    def close(self, code: int) -> None: ...
 
 
 class Hub:
@@ -35,6 +58,8 @@ class Hub:
         self._pending: deque[tuple[str, dict]] = deque()
         self._pending_max = int(pending_max)
         self._channels: set[Channel] = set()
+        self._relays: set[Closable] = set()
+        self.last_session_id: str | None = None
         self._seq = dict.fromkeys(TOPICS, 0)
         self.published = 0
         self.pending_dropped = 0
@@ -48,6 +73,9 @@ class Hub:
         if topic not in self._seq or not isinstance(payload, dict):
             self.unknown_topics += 1
             return
+        sid = payload.get("session_id")
+        if topic in ("state", "session") and isinstance(sid, str):
+            self.last_session_id = sid  # one attribute store: atomic, read lock-free
         with self._lock:
             self.published += 1
             if topic == "state":
@@ -113,19 +141,31 @@ class Hub:
     def remove(self, channel: Channel) -> None:
         self._channels.discard(channel)
 
+    def add_relay(self, relay: Closable) -> None:
+        self._relays.add(relay)
+
+    def remove_relay(self, relay: Closable) -> None:
+        self._relays.discard(relay)
+
     @property
     def channels(self) -> tuple[Channel, ...]:
         return tuple(self._channels)
 
-    def count(self, role: str | None = None) -> int:
-        return sum(1 for c in self._channels if role is None or c.role == role)
+    def connections(self) -> tuple[Closable, ...]:
+        """Every live connection: the channels and the relays (event-loop thread)."""
+        return (*self._channels, *self._relays)
 
-    def close_where(self, predicate: Callable[[Channel], bool], code: int) -> None:
+    def count(self, role: str | None = None) -> int:
+        return sum(1 for c in self.connections() if role is None or c.role == role)
+
+    def close_where(self, predicate: Callable[[Closable], bool], code: int) -> None:
         """Close every client matching ``predicate`` (e.g. a revoked link); any thread."""
 
         def run() -> None:
             for c in [c for c in self._channels if predicate(c)]:
                 c.close(code)
+            for r in [r for r in self._relays if predicate(r)]:
+                r.close(code)
 
         loop = self._loop
         if loop is None:
@@ -143,6 +183,7 @@ class Hub:
     def stats(self) -> dict:
         return {
             "clients": {r: self.count(r) for r in ("clinician", "participant", "observer")},
+            "relays": len(self._relays),
             "published": self.published,
             "state_coalesced": self.state_coalesced,
             "pending_dropped": self.pending_dropped,

@@ -77,7 +77,12 @@ class Settings(BaseSettings):
     ws_ping_timeout_s: Annotated[float, Field(gt=0)] = 30.0
     ws_queue_max: Annotated[int, Field(ge=1, le=100_000)] = 256
     ws_max_message_bytes: Annotated[int, Field(ge=256, le=1 << 20)] = 64 * 1024
+    # Connection caps (server/api/_admission.py): the clinician and the open session's
+    # participant are always admitted; everyone else shares ws_max_clients; observers
+    # (websockets and 3D relays) at most ws_max_observers; any link ws_max_per_link.
     ws_max_clients: Annotated[int, Field(ge=1, le=10_000)] = 64
+    ws_max_observers: Annotated[int, Field(ge=1, le=10_000)] = 32
+    ws_max_per_link: Annotated[int, Field(ge=1, le=1_000)] = 8
     # The engine (docs/runtime.md, "The engine of serve"). "process": in a process of its
     # own, the configuration whose figures benchmarks/RESULTS.md reports (the loop shares
     # no GIL with uvicorn and the observers' encoding); "inline": in the web server's

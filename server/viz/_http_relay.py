@@ -15,12 +15,22 @@ from starlette.responses import Response
 
 VISER_HOST = "127.0.0.1"
 
+# viser's client is a prebuilt React/three.js bundle: inline styles, blob: workers and
+# WebAssembly (zstd/msgpack decoders); still only our own origin. The observer page
+# may frame the view (same origin); nobody else may.
+VISER_PAGE_CSP = (
+    "default-src 'self'; script-src 'self' 'wasm-unsafe-eval' blob:;"
+    " style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:;"
+    " connect-src 'self' data: blob:; worker-src 'self' blob:; frame-ancestors 'self';"
+    " base-uri 'self'; form-action 'none'; object-src 'none'"
+)
+
 PAGE_HEADERS = {
     "Cache-Control": "no-store",
     "Referrer-Policy": "no-referrer",  # the token is in the URL
     "X-Content-Type-Options": "nosniff",
-    # The observer page may frame the view (same origin); nobody else may.
-    "Content-Security-Policy": "frame-ancestors 'self'",
+    "X-Frame-Options": "SAMEORIGIN",
+    "Content-Security-Policy": VISER_PAGE_CSP,
 }
 
 

@@ -14,6 +14,12 @@ bypasses our token) is dropped.
 
 Backpressure: each direction awaits its send before reading the next frame, so a
 slow observer slows only its own upstream connection; viser buffers per client.
+
+A `RelayLease` (optional) lets the server end a relay from outside: when its
+`stop` event is set (a revoked link, an expired credential) the relay closes
+the browser with the lease's `close_code`, and `in_scope()` is asked before
+every frame goes to the browser (False: the frame is not sent and the relay
+ends), so a link tied to one session never receives another session's frames.
 """
 
 from __future__ import annotations
@@ -21,6 +27,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
+from typing import Protocol
 
 import msgspec
 import websockets
@@ -34,6 +41,23 @@ CLOSE_TRY_AGAIN_LATER = 1013
 CLOSE_INTERNAL_ERROR = 1011
 
 _log = logging.getLogger(__name__)
+
+
+class RelayLease(Protocol):
+    """The server's hold on one relayed connection (see the module docstring)."""
+
+    @property
+    def stop(self) -> asyncio.Event: ...
+
+    @property
+    def close_code(self) -> int | None: ...
+
+    def in_scope(self) -> bool: ...
+
+    def close(self, code: int) -> None: ...
+
+
+CLOSE_OUT_OF_SCOPE = 4001  # the link no longer covers what is shown
 
 
 class _Typed(msgspec.Struct):
@@ -51,10 +75,15 @@ def client_message_allowed(data: bytes, allowed_types: frozenset[str]) -> bool:
         return False
 
 
-async def _pump_down(upstream: ClientConnection, websocket: WebSocket) -> None:
-    """viser -> browser, until viser closes."""
+async def _pump_down(
+    upstream: ClientConnection, websocket: WebSocket, lease: RelayLease | None
+) -> None:
+    """viser -> browser, until viser closes (or the lease's scope no longer holds)."""
     with contextlib.suppress(websockets.exceptions.ConnectionClosed):
         async for message in upstream:
+            if lease is not None and not lease.in_scope():
+                lease.close(CLOSE_OUT_OF_SCOPE)
+                return
             if isinstance(message, bytes):
                 await websocket.send_bytes(message)
             else:
@@ -89,6 +118,7 @@ async def relay_websocket(
     upstream_url: str,
     allowed_types: frozenset[str] = DEFAULT_CLIENT_MESSAGE_TYPES,
     open_timeout_s: float = 5.0,
+    lease: RelayLease | None = None,
 ) -> None:
     """Connect to `upstream_url`, accept `websocket` and relay until either side ends.
 
@@ -111,9 +141,11 @@ async def relay_websocket(
     try:
         await websocket.accept(subprotocol=upstream.subprotocol)
         tasks = {
-            asyncio.create_task(_pump_down(upstream, websocket)),
+            asyncio.create_task(_pump_down(upstream, websocket, lease)),
             asyncio.create_task(_pump_up(websocket, upstream, allowed_types)),
         }
+        if lease is not None:
+            tasks.add(asyncio.create_task(lease.stop.wait()))
         try:
             await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
         finally:
@@ -131,5 +163,6 @@ async def relay_websocket(
             websocket.client_state == WebSocketState.CONNECTED
             and websocket.application_state == WebSocketState.CONNECTED
         ):
+            code = lease.close_code if lease is not None else None
             with contextlib.suppress(RuntimeError, OSError):
-                await websocket.close(code=_close_code(upstream))
+                await websocket.close(code=code or _close_code(upstream))

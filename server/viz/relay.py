@@ -16,20 +16,27 @@ Every request calls `authorize(token)` first (403 if false). The websocket also
 requires an `Origin` whose host and port equal the request's `Host` (browsers
 always send it; a page on another site cannot then use an observer's link).
 Refused handshakes are closed before accept, which the client sees as HTTP 403.
+
+With `admit`, the server also decides per websocket whether it may open now
+(connection caps, the link's session scope) and keeps a `RelayLease` on it, by
+which it can end the relay later (revocation, expiry, another session's data).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Awaitable, Callable
 
 from fastapi import APIRouter, Request, WebSocket
 from starlette.responses import RedirectResponse, Response
 
-from ._http_relay import VISER_HOST, fetch_viser_file, safe_asset_path
+from ._http_relay import VISER_HOST, VISER_PAGE_CSP, fetch_viser_file, safe_asset_path
 from ._origin import origin_matches_host
-from ._ws_relay import DEFAULT_CLIENT_MESSAGE_TYPES, relay_websocket
+from ._ws_relay import DEFAULT_CLIENT_MESSAGE_TYPES, RelayLease, relay_websocket
 
-__all__ = ["DEFAULT_PREFIX", "viser_relay_router"]
+__all__ = ["DEFAULT_PREFIX", "VISER_PAGE_CSP", "RelayAdmit", "RelayLease", "viser_relay_router"]
+
+# admit(token) -> a lease on the new relay, or the close code to refuse it with.
+RelayAdmit = Callable[[str], Awaitable["RelayLease | int"]]
 
 DEFAULT_PREFIX = "/observe/{token}/3d"
 CLOSE_POLICY_VIOLATION = 1008
@@ -51,6 +58,7 @@ def viser_relay_router(
     *,
     client_message_types: frozenset[str] = DEFAULT_CLIENT_MESSAGE_TYPES,
     timeout_s: float = 5.0,
+    admit: RelayAdmit | None = None,
 ) -> APIRouter:
     """Router relaying viser's page and websocket under `prefix` (must contain {token}).
 
@@ -60,6 +68,8 @@ def viser_relay_router(
         authorize: True if the token may watch; called on every request.
         client_message_types: viser message types an observer may send (default: camera).
         timeout_s: connect/read timeout towards viser [s].
+        admit: per websocket, after the token and Origin checks: a `RelayLease`
+            (released when the relay ends, see `_ws_relay`) or a close code.
     """
     if "{token}" not in prefix or not prefix.startswith("/") or prefix.endswith("/"):
         raise ValueError(
@@ -104,9 +114,20 @@ def viser_relay_router(
         if port is None:
             await websocket.close(code=CLOSE_TRY_AGAIN_LATER)
             return
-        await relay_websocket(
-            websocket, f"ws://{VISER_HOST}:{port}/", client_message_types, timeout_s
-        )
+        lease: RelayLease | None = None
+        if admit is not None:
+            granted = await admit(token)
+            if isinstance(granted, int):
+                await websocket.close(code=granted)
+                return
+            lease = granted
+        try:
+            await relay_websocket(
+                websocket, f"ws://{VISER_HOST}:{port}/", client_message_types, timeout_s, lease
+            )
+        finally:
+            if lease is not None:
+                lease.close(lease.close_code or 1000)  # also ends the server's hold on it
 
     router.add_api_websocket_route("", _relay)
     router.add_api_websocket_route("/", _relay)
