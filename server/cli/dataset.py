@@ -75,8 +75,12 @@ def run_synth(args: argparse.Namespace) -> int:
         f"{s.fe_range_deg[0]:.1f} .. {s.fe_range_deg[1]:.1f} deg; mean cue lag of the intent "
         f"{1000 * s.mean_lag_s:.0f} ms"
     )
-    for level, (ch4, ch8) in s.emg_rms_by_level.items():
-        print(f"  EMG RMS during {level:8s} repetitions: ch4 {ch4:5.1f}, ch8 {ch8:5.1f} counts")
+    ext, flex = protocol.channels.extensor, protocol.channels.flexor
+    for level, (e, f) in s.emg_rms_by_level.items():
+        print(
+            f"  EMG RMS during {level:8s} repetitions: extensor ch{ext} {e:5.1f}, "
+            f"flexor ch{flex} {f:5.1f} counts"
+        )
     print(f"  written in {elapsed:.1f} s")
     return 0
 

@@ -44,6 +44,7 @@ def _label(doc: dict, path: Path) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from server.modelfile import check_channel_map
     from server.training import (
         impedance_b,
         impedance_m,
@@ -68,6 +69,8 @@ def run(args: argparse.Namespace) -> int:
         train_fraction=float(split.get("train_fraction", 0.6)),
         split_seed=int(split.get("seed", 0)),
     )
+    for path, doc in docs:  # each model reads the channels it was trained on
+        check_channel_map(doc, ds.channels, str(path), f"the dataset ({ds.channels_source})")
     triv = trivial_rmse(ds)
     print(
         f"dataset {ds.path} (sha256 {ds.sha256[:12]}): {len(ds.trials)} trials, split seed "

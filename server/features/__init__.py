@@ -7,7 +7,7 @@ Pure numerical core: state goes in and comes out explicitly. Typical live use::
     f = FeatureState.initial(FeatureConfig(fs_hz=200), 8)
     clean, q = check_quality(chunk.t_s, chunk.samples, q)
     rows, t_s, f = features_stream(clean.samples, f, t_s=clean.t_s)
-    u = normalizer.apply(rows)[:, list(default_channels("M"))]
+    u = normalizer.apply(rows)[:, [ext - 1, flex - 1]]  # the protocol's [channels], 1-based
 """
 
 from ._bandpass import NYQUIST_FRACTION, BandpassDesign, design_bandpass
@@ -16,10 +16,8 @@ from ._config import FeatureConfig
 from ._errors import BandClampWarning, FeatureInputError
 from ._normalize import (
     DEFAULT_FLOOR,
-    MTU_CHANNELS_1BASED,
     Normalizer,
     channels_from_one_based,
-    default_channels,
     select_channels,
 )
 from ._quality import (
@@ -43,7 +41,6 @@ __all__ = [
     "FLAG_FILLED",
     "FLAG_NAN",
     "FLAG_SATURATED",
-    "MTU_CHANNELS_1BASED",
     "NYQUIST_FRACTION",
     "BandClampWarning",
     "BandpassDesign",
@@ -57,7 +54,6 @@ __all__ = [
     "QualityState",
     "channels_from_one_based",
     "check_quality",
-    "default_channels",
     "design_bandpass",
     "features_batch",
     "features_stream",

@@ -1,5 +1,8 @@
 """Normalisation by the per-channel training maximum, and channel selection (DESIGN §3.1).
 
+Which channels feed which method is not decided here: the protocol's ``[channels]``
+(``server.protocol.Channels``) is the one channel map.
+
 ``Normalizer.fit`` takes the RMS features of a training (calibration) recording
 and keeps each channel's maximum; ``apply`` divides by it and clips to
 ``[floor, 1]``: the muscle model is singular at zero activation, hence the
@@ -10,7 +13,7 @@ at 1.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Annotated, Literal
+from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -18,7 +21,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from ._errors import FeatureInputError
 
 DEFAULT_FLOOR = 0.005
-MTU_CHANNELS_1BASED: tuple[int, int] = (4, 8)  # extensor, flexor (paper)
 
 
 class Normalizer(BaseModel):
@@ -127,16 +129,6 @@ def channels_from_one_based(channels: Sequence[int], n_channels: int = 8) -> tup
     if bad:
         raise FeatureInputError(f"channels: channel {bad[0]} not in 1..{n_channels} (1-based)")
     return check_indices([c - 1 for c in ch], n_channels)
-
-
-def default_channels(method: Literal["M", "B"], n_channels: int = 8) -> tuple[int, ...]:
-    """0-based channels per method: M uses channels 4 and 8 (extensor, flexor) -> (3, 7);
-    B uses all channels."""
-    if method == "M":
-        return channels_from_one_based(MTU_CHANNELS_1BASED, n_channels)
-    if method == "B":
-        return tuple(range(n_channels))
-    raise FeatureInputError(f"method: expected 'M' or 'B', got {method!r}")
 
 
 def select_channels(rows: np.ndarray, indices: Sequence[int]) -> np.ndarray:

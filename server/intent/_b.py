@@ -24,7 +24,9 @@ from ._signals import StepSignals
 
 @dataclass(frozen=True, slots=True)
 class BModel:
-    """A trained baseline: the MLP, the PD gains and the rates."""
+    """A trained baseline: the MLP, the PD gains and the rates. ``inputs``: the 0-based
+    columns of the feature row the MLP reads, in its order (the protocol's
+    ``channels.baseline``, recorded with the model); None: every column."""
 
     mlp: MlpWeights
     gains: PdGains
@@ -33,6 +35,7 @@ class BModel:
     feature_step_s: float = 0.040
     derivative_cutoff_hz: float = 2.0
     q_limit_rad: float = math.radians(80.0)
+    inputs: tuple[int, ...] | None = None
 
     @property
     def d_b_nm_s_rad(self) -> float:
@@ -56,7 +59,8 @@ def b_initial_state(model: BModel, q0_rad: float = 0.0) -> BState:
 
 def b_on_features(state: BState, row_norm: NDArray[np.float64], model: BModel) -> BState:
     """A new feature window: predict q_r, update its filtered derivative."""
-    row = tuple(float(v) for v in np.asarray(row_norm, dtype=np.float64).ravel())
+    x = np.asarray(row_norm, dtype=np.float64).ravel()
+    row = tuple(float(v) for v in (x if model.inputs is None else x[list(model.inputs)]))
     history = (row, *state.history)[: model.mlp.n_lags]
     history = history + (history[-1],) * (model.mlp.n_lags - len(history))
     q_r = float(model.mlp.predict(np.concatenate(history))[0])

@@ -29,17 +29,20 @@ from ._m_kernel import init_state, step_m
 class MController:
     """``IntentController`` of method M (about 1-2 µs a step, compiled).
 
-    ``channels``: 0-based indices of the extensor and flexor channels in the
-    feature row (channels 4 and 8 by default, DESIGN §3.1). Inputs are clipped to
+    ``extensor``, ``flexor``: 0-based columns of the extensor's and the flexor's
+    channel in the feature row (the protocol's ``[channels]`` minus one, as the model
+    file records them; no default, so the map has one source). Inputs are clipped to
     [a_min, 1] (online values may exceed the training maximum).
     """
 
     method = "M"
 
-    def __init__(self, model: MModel, channels: tuple[int, int] = (3, 7), q0_rad: float = 0.0):
+    def __init__(self, model: MModel, *, extensor: int, flexor: int, q0_rad: float = 0.0):
+        if extensor == flexor or min(extensor, flexor) < 0:
+            raise ValueError(f"channels: extensor {extensor}, flexor {flexor} (0-based)")
         self.model = model
         self.dt_s = model.dt_s
-        self.channels = channels
+        self.channels = (extensor, flexor)  # the MTUs' order: extensor, flexor
         self._a_min = model.config.activation.a_min
         self._args = (
             model.p,

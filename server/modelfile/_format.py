@@ -13,7 +13,8 @@ from typing import Any
 
 from ._errors import ModelFileError
 
-FORMAT_VERSION = 1
+# 2: the channel map is recorded (``channel_map``, 1-based, named) instead of ``channels``.
+FORMAT_VERSION = 2
 
 
 def versions() -> dict[str, str]:

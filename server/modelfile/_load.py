@@ -1,10 +1,11 @@
 """The models of a trained-model file's JSON: method M's ``MModel`` and method B's
 ``BModel``, each with the normaliser it was trained with.
 
-Shapes: ``{"method": "M", "config": MConfig, "normalizer": ..., "channels": [3, 7],
-...}`` (``server.intent``'s ``load_m_config`` reads these too) and ``{"method": "B",
-"mlp": MlpWeights.to_dict(), "gains": PdGains, "controller": {...}, "normalizer": ...,
-"channels": [0..7], ...}``. Only numbers are parsed: nothing in a file is run.
+Shapes: ``{"method": "M", "config": MConfig, "normalizer": ..., "channel_map":
+{"extensor": 4, "flexor": 8}, ...}`` (``server.intent``'s ``load_m_config`` reads these
+too) and ``{"method": "B", "mlp": MlpWeights.to_dict(), "gains": PdGains, "controller":
+{...}, "normalizer": ..., "channel_map": {"baseline": [1, ..., 8]}, ...}`` (the map:
+``_channels``). Only numbers are parsed: nothing in a file is run.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from server.dynamics import puma560
 from server.features import Normalizer
 from server.intent import BModel, MConfig, MlpModelError, MlpWeights, MModel, build_m_model
 
+from ._channels import model_channel_map
 from ._errors import ModelFileError
 
 
@@ -46,8 +48,14 @@ def load_m(doc: dict[str, Any], where: str = "model") -> tuple[MModel, Normalize
     return build_m_model(config), _normalizer(doc, where)
 
 
-def b_model_from(mlp: MlpWeights, gains: PdGains, controller: dict[str, Any]) -> BModel:
-    """A BModel with the Puma 560 joint (armature, as method M's default)."""
+def b_model_from(
+    mlp: MlpWeights,
+    gains: PdGains,
+    controller: dict[str, Any],
+    inputs: tuple[int, ...] | None = None,
+) -> BModel:
+    """A BModel with the Puma 560 joint (armature, as method M's default); ``inputs``:
+    the 0-based feature columns the MLP reads (None: all)."""
     joint = puma560(armature=bool(controller.get("armature", True))).coefficients()
     return BModel(
         mlp=mlp,
@@ -57,6 +65,7 @@ def b_model_from(mlp: MlpWeights, gains: PdGains, controller: dict[str, Any]) ->
         feature_step_s=float(controller.get("feature_step_s", 0.040)),
         derivative_cutoff_hz=float(controller.get("derivative_cutoff_hz", 2.0)),
         q_limit_rad=float(controller.get("q_limit_rad", math.radians(80.0))),
+        inputs=inputs,
     )
 
 
@@ -79,4 +88,15 @@ def load_b(doc: dict[str, Any], where: str = "model") -> tuple[BModel, Normalize
     controller = doc.get("controller", {})
     if not isinstance(controller, dict):
         raise ModelFileError(f"{where}: controller: expected an object")
-    return b_model_from(mlp, gains, controller), _normalizer(doc, where)
+    inputs = tuple(c - 1 for c in model_channel_map(doc, where)["baseline"])
+    normalizer = _normalizer(doc, where)
+    if max(inputs) >= normalizer.n_channels:
+        raise ModelFileError(
+            f"{where}: channel_map.baseline: channel {max(inputs) + 1} beyond the "
+            f"normaliser's {normalizer.n_channels} channels"
+        )
+    if mlp.n_inputs != len(inputs) * mlp.n_lags:
+        raise ModelFileError(
+            f"{where}: mlp: {mlp.n_inputs} inputs, but {len(inputs)} channels x {mlp.n_lags} lags"
+        )
+    return b_model_from(mlp, gains, controller, inputs), normalizer

@@ -21,12 +21,13 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from server.acquisition import SyntheticEmgConfig
 from server.protocol import Protocol, load_protocol
 from server.storage import ColumnSpec, SessionStore, SourceSettings, StreamSchema
 from server.task import AcquisitionEnd, AcquisitionStart, RepEnd, RepStart, TaskEvent, cue_config
@@ -196,7 +197,7 @@ class DatasetSummary:
     n_urd: int
     rows: dict[str, int]
     angle_source: str
-    emg_rms_by_level: dict[str, tuple[float, float]]  # level -> (ch4, ch8) RMS [counts]
+    emg_rms_by_level: dict[str, tuple[float, float]]  # level -> (extensor, flexor) RMS [counts]
     fe_range_deg: tuple[float, float]
     mean_lag_s: float
 
@@ -236,7 +237,11 @@ def synthesize_dataset(
     dt_s: float = 0.001,
 ) -> DatasetSummary:
     """Draw participant ``seed`` of ``profile``, let it perform the acquisition of
-    ``protocol`` and store the result as the session folder ``out`` (must not exist)."""
+    ``protocol`` and store the result as the session folder ``out`` (must not exist).
+
+    The electrodes over the extensor and the flexor sit on the protocol's
+    ``[channels]`` (the armband is put on as the protocol says), so the stored EMG and
+    the protocol stored with it agree on the channel map."""
     prof = get_profile(profile) if isinstance(profile, str) else profile
     proto = protocol if isinstance(protocol, Protocol) else load_protocol(protocol)
     out = Path(out)
@@ -244,6 +249,9 @@ def synthesize_dataset(
         raise FileExistsError(f"--out {out}: already exists; choose a new folder")
     out.parent.mkdir(parents=True, exist_ok=True)
     ind = make_individual(prof, seed)
+    ch = proto.channels
+    emg = {**ind.emg.model_dump(), "source_channels": (ch.extensor - 1, ch.flexor - 1)}
+    ind = replace(ind, emg=SyntheticEmgConfig.model_validate(emg))
     run = simulate_acquisition(ind, cue_config(proto), dt_s=dt_s)
     write_dataset(run, ind, out, protocol=proto)
     return summarize(run, ind, out)

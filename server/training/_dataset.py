@@ -27,13 +27,14 @@ from server.features import (
     design_bandpass,
     features_batch,
 )
+from server.protocol import Channels
 
 from ._errors import DatasetError
 from ._sources import RawRecording, read_recording
 from ._split import Split, split_trials
 from ._trials import TrialSpan, pair_trials
 
-N_CHANNELS_MIN = 8  # channels 4 and 8 feed the MTUs; method B uses all 8
+N_CHANNELS_MIN = 8  # the armband's channels (the protocol's map picks M's and B's)
 ANGLE_COLUMN = "q_fe_rad"
 HASH_VERSION = b"impedance-lab training dataset v1\n"
 Which = Literal["train", "validation", "all"]
@@ -80,10 +81,22 @@ class TrainingDataset:
     trial_rows: tuple[tuple[int, int], ...]
     split: Split
     normalizer: Normalizer
+    channels: Channels  # the protocol's channel map (1-based), see load_dataset
+    channels_source: str  # where it came from: "protocol of the session", "argument", "default"
 
     @property
     def n_channels(self) -> int:
         return len(self.channel_names)
+
+    @property
+    def mtu_columns(self) -> tuple[int, int]:
+        """0-based feature columns of (extensor, flexor): method M's inputs."""
+        return (self.channels.extensor - 1, self.channels.flexor - 1)
+
+    @property
+    def baseline_columns(self) -> tuple[int, ...]:
+        """0-based feature columns of method B's inputs (``channels.baseline``)."""
+        return tuple(c - 1 for c in self.channels.baseline)
 
     def positions(self, which: Which | Sequence[int]) -> tuple[int, ...]:
         if which == "train":
@@ -120,6 +133,7 @@ class TrainingDataset:
             "angle_source": self.angle_source,
             "emg_fs_hz": self.emg_fs_hz,
             "channels": list(self.channel_names),
+            "channel_map": {**self.channels.model_dump(mode="json"), "from": self.channels_source},
             "features": {**self.feature_config.model_dump(mode="json"), "band": self.band},
             "reference": f"{ANGLE_COLUMN} linearly interpolated at feature time + step",
             "n_trials": len(self.trials),
@@ -135,10 +149,17 @@ def load_dataset(
     train_fraction: float = 0.6,
     split_seed: int = 0,
     feature_config: FeatureConfig | None = None,
+    channels: Channels | None = None,
 ) -> TrainingDataset:
-    """Load, validate and prepare a training dataset (see the module docstring)."""
+    """Load, validate and prepare a training dataset (see the module docstring).
+
+    ``channels``: the channel map M and B train on; None: the ``[channels]`` of the
+    protocol the session recorded, else (an export, or a session without protocol)
+    the protocol's default map. Recorded in ``describe()`` with where it came from.
+    """
     raw = read_recording(path)
     names, emg_t, emg, fs = _emg(raw)
+    channels, channels_source = _channel_map(raw, channels, len(names))
     angle_t, angle = _angle(raw)
     trials = pair_trials(raw.events)
     _check_trials(trials, emg_t, angle_t)
@@ -181,7 +202,30 @@ def load_dataset(
         trial_rows=trial_rows,
         split=split,
         normalizer=normalizer,
+        channels=channels,
+        channels_source=channels_source,
     )
+
+
+def _channel_map(
+    raw: RawRecording, channels: Channels | None, n_channels: int
+) -> tuple[Channels, str]:
+    source = "argument"
+    if channels is None:
+        recorded = (raw.protocol or {}).get("channels")
+        source = "protocol of the session" if recorded is not None else "default"
+        try:
+            channels = Channels() if recorded is None else Channels.model_validate(recorded)
+        except ValueError as exc:
+            raise DatasetError(f"{raw.path}: the session's protocol: channels: {exc}") from None
+    used = {"extensor": channels.extensor, "flexor": channels.flexor}
+    used |= {f"baseline[{i}]": c for i, c in enumerate(channels.baseline)}
+    for name, c in used.items():
+        if c > n_channels:
+            raise DatasetError(
+                f"{raw.path}: channels.{name} = {c}, but the EMG has {n_channels} channels"
+            )
+    return channels, source
 
 
 def _clean(a: np.ndarray) -> np.ndarray:

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from server.features import Normalizer, default_channels
+from server.features import Normalizer
 from server.intent import BController, BModel, MModel
 from server.kernels import simulate_batch
 from server.metrics import sparc
@@ -117,7 +117,7 @@ def predict_m(
     steps_per_row: int = 40,
 ) -> list[TrialPrediction]:
     """Method M on each trial (all by default), from rest at its first reference angle."""
-    ch = list(default_channels("M", dataset.n_channels))
+    ch = list(dataset.mtu_columns)
     out = []
     for pos in positions if positions is not None else range(len(dataset.trials)):
         rows = dataset.rows([pos], normalizer)
@@ -225,7 +225,7 @@ def impedance_m(
 ) -> dict[str, Any]:
     """``controller_response`` on every trial (module docstring): the median of the
     trials' zeta, the means of the rest."""
-    ch = list(default_channels("M", dataset.n_channels))
+    ch = list(dataset.mtu_columns)
     res = []
     for pos in positions if positions is not None else range(len(dataset.trials)):
         rows = dataset.rows([pos], normalizer)

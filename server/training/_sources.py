@@ -10,7 +10,7 @@ per stream and table plus ``metadata.json``.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,13 +31,15 @@ class RawEvent:
 
 @dataclass(frozen=True, slots=True)
 class RawRecording:
-    """Streams as ``(t_s (n,), {column: (n,)})``; events in commit order; meta as stored."""
+    """Streams as ``(t_s (n,), {column: (n,)})``; events in commit order; meta as stored;
+    the session's resolved protocol (parsed JSON) if it records one (exports do not)."""
 
     path: Path
     source: str  # "session" | "csv" | "parquet"
     streams: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]
     events: tuple[RawEvent, ...]
     meta: dict[str, Any]
+    protocol: dict[str, Any] | None = None
 
 
 def detect_source(path: Path) -> str:
@@ -70,12 +72,12 @@ def read_recording(path: str | Path) -> RawRecording:
         rec = _read_session(folder, ("emg", "angle"))
         if "angle" not in rec.streams:
             extra = _read_session(folder, ("cue",)).streams
-            rec = RawRecording(rec.path, rec.source, {**rec.streams, **extra}, rec.events, rec.meta)
+            rec = replace(rec, streams={**rec.streams, **extra})
         return rec
     rec = _read_export(path, source, ("emg", "angle"))
     if "angle" not in rec.streams:
         extra = _read_export(path, source, ("cue",)).streams
-        rec = RawRecording(rec.path, rec.source, {**rec.streams, **extra}, rec.events, rec.meta)
+        rec = replace(rec, streams={**rec.streams, **extra})
     return rec
 
 
@@ -92,7 +94,15 @@ def _read_session(folder: Path, names: tuple[str, ...]) -> RawRecording:
         for e in store.events()
         if e.kind in EVENT_KINDS and e.t_s is not None
     )
-    return RawRecording(folder, "session", streams, events, store.meta())
+    protocol = store.protocol()
+    return RawRecording(
+        folder,
+        "session",
+        streams,
+        events,
+        store.meta(),
+        protocol if isinstance(protocol, dict) else None,
+    )
 
 
 def _read_table(path: Path, fmt: str) -> dict[str, np.ndarray]:

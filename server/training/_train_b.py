@@ -1,4 +1,5 @@
-"""Method B: an MLP regression of q from the 8-channel normalised features (DESIGN §3.7).
+"""Method B: an MLP regression of q from the normalised features of the protocol's
+``channels.baseline`` (all 8 by default, DESIGN §3.7).
 
 scikit-learn ``MLPRegressor`` on standardised inputs (and a standardised target),
 early stopping, seeded; optionally ``n_lags`` windows stacked (newest first, within
@@ -82,11 +83,15 @@ def export_mlp(
 
 
 def fit_mlp(dataset: TrainingDataset, settings: BSettings) -> tuple[MlpWeights, dict[str, Any]]:
-    """Fit on the training trials; returns the exported weights and fit information."""
+    """Fit on the training trials' features of the protocol's ``channels.baseline``;
+    returns the exported weights and fit information."""
+    from dataclasses import replace
+
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.neural_network import MLPRegressor
 
     rows = dataset.rows("train")
+    rows = replace(rows, e=np.ascontiguousarray(rows.e[:, list(dataset.baseline_columns)]))
     x = lagged(rows, settings.n_lags)
     y = rows.q_rad
     if x.shape[0] < 10:
@@ -140,8 +145,7 @@ def train_b(
     controller and the plant on the training and validation trials."""
     import time
 
-    from server.features import default_channels
-    from server.modelfile import FORMAT_VERSION, b_model_from, versions
+    from server.modelfile import FORMAT_VERSION, b_model_from, channel_map, versions
 
     from ._evaluate import predict_b, summarize
 
@@ -156,7 +160,7 @@ def train_b(
         "q_limit_rad": float(np.radians(80.0)),
         "armature": True,
     }
-    model = b_model_from(mlp, s.gains, controller)
+    model = b_model_from(mlp, s.gains, controller, dataset.baseline_columns)
     preds = predict_b(model, dataset)
     summary = summarize(preds)
     tau = max(p.max_abs_tau_f_nm for p in preds if p.split == "train")
@@ -166,7 +170,7 @@ def train_b(
         "mlp": mlp.to_dict(),
         "gains": {**s.gains.model_dump(), "d_b_nm_s_rad": model.d_b_nm_s_rad},
         "controller": controller,
-        "channels": list(default_channels("B", dataset.n_channels)),
+        "channel_map": channel_map(dataset.channels, "B"),
         "normalizer": dataset.normalizer.model_dump(mode="json"),
         "seed": s.seed,
         "training": {"settings": s.model_dump(mode="json"), "sklearn": info},

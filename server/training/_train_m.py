@@ -14,9 +14,8 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from server.features import default_channels
 from server.intent import MConfig, build_m_model
-from server.modelfile import FORMAT_VERSION, versions
+from server.modelfile import FORMAT_VERSION, channel_map, versions
 from server.protocol import MtuBounds, MtuStart
 
 from ._anneal import TUNED, AnnealSettings
@@ -64,9 +63,10 @@ class MSettings(BaseModel):
 
 
 def m_rows(dataset: TrainingDataset, which: str) -> TrialRows:
-    """The rows of ``which`` trials restricted to the MTU channels (4 and 8)."""
+    """The rows of ``which`` trials restricted to the MTU channels (the dataset's
+    protocol map: extensor, then flexor)."""
     r = dataset.rows(which)  # type: ignore[arg-type]
-    ch = list(default_channels("M", dataset.n_channels))
+    ch = list(dataset.mtu_columns)
     return TrialRows(r.e[:, ch].copy(), r.q_rad, r.trial_start, r.positions)
 
 
@@ -143,7 +143,7 @@ def train_m(
         "method": "M",
         "format_version": FORMAT_VERSION,
         "config": config.model_dump(mode="json"),
-        "channels": list(default_channels("M", dataset.n_channels)),
+        "channel_map": channel_map(dataset.channels, "M"),
         "normalizer": dataset.normalizer.model_dump(mode="json"),
         "signal": s.signal,
         "seed": s.anneal.seed,

@@ -18,7 +18,6 @@ from server.features import (
     QualityConfig,
     QualityState,
     check_quality,
-    default_channels,
     features_batch,
     features_stream,
 )
@@ -124,4 +123,4 @@ def test_plausible_levels_and_normalisation(myo_dir: Path) -> None:
     norm = Normalizer.fit(np.concatenate([feats[n] for n in FILES]))
     u = norm.apply(feats[FILES[1]])
     assert u.min() >= norm.floor and u.max() <= 1.0
-    assert u[:, list(default_channels("M"))].shape == (72, 2)
+    assert u[:, [3, 7]].shape == (72, 2)  # the paper's channels 4 and 8

@@ -12,7 +12,6 @@ from server.features import (
     FeatureInputError,
     Normalizer,
     channels_from_one_based,
-    default_channels,
     select_channels,
 )
 
@@ -56,14 +55,12 @@ def test_bad_input() -> None:
 
 
 def test_channel_selection() -> None:
-    # DESIGN §3.1: channels 4 and 8 (1-based) feed the two MTUs; B uses all 8.
+    # DESIGN §3.1: channels 4 and 8 (1-based) feed the two MTUs in the paper's protocol.
     assert channels_from_one_based((4, 8)) == (3, 7)
-    assert default_channels("M") == (3, 7)
-    assert default_channels("B") == tuple(range(8))
     rows = np.arange(16.0).reshape(2, 8)
     np.testing.assert_array_equal(select_channels(rows, (3, 7)), [[3.0, 7.0], [11.0, 15.0]])
     norm = Normalizer.fit(rows + 1, channel_names=[f"ch{i + 1}" for i in range(8)])
-    sub = norm.select(default_channels("M"))
+    sub = norm.select((3, 7))
     assert sub.max_per_channel == (12.0, 16.0) and sub.channel_names == ("ch4", "ch8")
     with pytest.raises(FeatureInputError, match=r"not in 1\.\.8"):
         channels_from_one_based((0, 8))
@@ -71,5 +68,3 @@ def test_channel_selection() -> None:
         select_channels(rows, (1, 1))
     with pytest.raises(FeatureInputError, match="out of range"):
         select_channels(rows, (8,))
-    with pytest.raises(FeatureInputError, match="method"):
-        default_channels("X")  # type: ignore[arg-type]

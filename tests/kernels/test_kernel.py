@@ -89,7 +89,7 @@ def test_cost_trials_start_from_rest_independently(model):
 
 
 def test_live_controller_equals_batch(model):
-    ctrl = MController(model, channels=(3, 7))
+    ctrl = MController(model, extensor=3, flexor=7)
     e = _input(2.0)
     batch = simulate_batch(model, np.vstack([[model.config.activation.a_min] * 2, e]), 40)
     ctrl.reset(0.0)
