@@ -50,16 +50,20 @@ class SyntheticEmgConfig(BaseModel):
 
     model_config = ConfigDict(frozen=True, extra="forbid")
 
-    fs_hz: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 200.0
+    # Upper bounds: generous for any real amplifier, and they keep the stream finite
+    # and its per-tick arrays small whatever a browser sends (select_source settings).
+    fs_hz: Annotated[float, Field(gt=0, le=20_000, allow_inf_nan=False)] = 200.0
     n_channels: Annotated[int, Field(ge=1, le=64)] = 8
-    source_channels: tuple[int, ...] = (3, 7)
-    crosstalk: Annotated[float, Field(ge=0, lt=1)] = 0.3
-    crosstalk_reach: Annotated[int, Field(ge=0)] = 2
+    source_channels: tuple[Annotated[int, Field(ge=0, le=63)], ...] = (3, 7)
+    crosstalk: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.3
+    crosstalk_reach: Annotated[int, Field(ge=0, le=64)] = 2
     ring: bool = True
-    noise_floor: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 1.5
-    signal_noise: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.2
-    carrier_band_hz: tuple[float, float] = (20.0, 450.0)
-    gain: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 40.0
+    noise_floor: Annotated[float, Field(ge=0, le=10_000, allow_inf_nan=False)] = 1.5
+    signal_noise: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.2
+    carrier_band_hz: tuple[
+        Annotated[float, Field(allow_inf_nan=False)], Annotated[float, Field(allow_inf_nan=False)]
+    ] = (20.0, 450.0)
+    gain: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)] = 40.0
     quantize_int8: bool = True
 
     @model_validator(mode="after")

@@ -73,10 +73,10 @@ class KeyboardMouseConfig(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
     emg: SyntheticEmgConfig = SyntheticEmgConfig()
-    max_drive: Annotated[float, Field(gt=0, le=1)] = 0.8
-    rest_drive: Annotated[float, Field(ge=0, lt=1)] = 0.02
-    tau_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.05
-    timeout_s: Annotated[float, Field(gt=0, allow_inf_nan=False)] = 0.5
+    max_drive: Annotated[float, Field(gt=0, le=1, allow_inf_nan=False)] = 0.8
+    rest_drive: Annotated[float, Field(ge=0, lt=1, allow_inf_nan=False)] = 0.02
+    tau_s: Annotated[float, Field(ge=0, le=10, allow_inf_nan=False)] = 0.05
+    timeout_s: Annotated[float, Field(gt=0, le=60, allow_inf_nan=False)] = 0.5
 
     @model_validator(mode="after")
     def _check(self) -> KeyboardMouseConfig:
