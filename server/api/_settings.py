@@ -50,6 +50,8 @@ class Settings(BaseSettings):
     # viser (3D view for observers): loopback only; 0 picks a free port.
     viser_enabled: bool = True
     viser_port: Annotated[int, Field(ge=0, le=65535)] = 8081
+    # serve: create (or reuse) an observer link for any session at startup and print it.
+    startup_observer_link: bool = False
     # Host names the server answers to besides loopback and `host` (DNS-rebinding guard).
     allowed_hosts: tuple[str, ...] = ()
     # Extra origins accepted on websockets besides the server's own (scheme://host:port).

@@ -4,8 +4,11 @@ Defaults need no hardware: the protocol's default source is the keyboard/mouse
 virtual EMG (the participant page drives it), and the virtual participant can be
 selected on the dashboard. A first run creates the data folder, the secret key,
 ``auth.sqlite`` and, when no clinician account exists, an ``admin`` account whose
-random password is printed once. The command prints the dashboard URL, an
-observer link and the participant link of the latest session.
+random password is printed once. The command prints the dashboard URL and the
+active participant link of the latest session, if there is one. Startup never
+creates a participant link (a restart must not bring back a withdrawn one); it
+says how to create one instead. The unscoped observer link is created (or an
+active one reused) only with ``--observer-link`` (``startup_observer_link``).
 """
 
 from __future__ import annotations
@@ -33,6 +36,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-3d", action="store_true", help="do not start the viser 3D view")
     p.add_argument("--ssl-certfile", type=Path, help="TLS certificate (PEM)")
     p.add_argument("--ssl-keyfile", type=Path, help="TLS private key (PEM)")
+    p.add_argument(
+        "--observer-link",
+        action="store_true",
+        default=None,
+        help="create (or reuse) an observer link for any session and print it",
+    )
     p.set_defaults(func=run)
 
 
@@ -50,6 +59,7 @@ def settings_from_args(args: argparse.Namespace) -> Any:
         "ssl_certfile": args.ssl_certfile,
         "ssl_keyfile": args.ssl_keyfile,
         "viser_enabled": False if args.no_3d else None,
+        "startup_observer_link": getattr(args, "observer_link", None),
     }
     return Settings(**{k: v for k, v in fields.items() if v is not None})
 
@@ -71,20 +81,43 @@ def first_run(svc: Any) -> str | None:
     return password
 
 
-def startup_links(svc: Any, base: str) -> tuple[str, str | None]:
-    """(observer URL, participant URL of the latest session or None), reusing active links."""
+def startup_links(
+    svc: Any, base: str, *, observer_link: bool = False
+) -> tuple[str | None, str | None]:
+    """(observer URL or None, active participant URL of the latest session or None).
+
+    Never creates a participant link. Creates the unscoped observer link only with
+    ``observer_link`` (reusing an active one)."""
     links = svc.links
-    observer = next((x for x in links.list(role="observer") if x.active and not x.session_id), None)
-    if observer is None:
-        observer = links.create("observer", None, label="serve", created_by="serve")
+    observer_url = None
+    if observer_link:
+        observer = next(
+            (x for x in links.list(role="observer") if x.active and not x.session_id), None
+        )
+        if observer is None:
+            observer = links.create("observer", None, label="serve", created_by="serve")
+        observer_url = f"{base}/observe/{observer.token}"
     sessions = sorted(svc.data_root.list_sessions(), key=lambda s: s.created_utc)
     participant_url = None
     if sessions:
         sid = sessions[-1].session_id
         active = [x for x in links.list(sid, role="participant") if x.active]
-        link = active[0] if active else links.create("participant", sid, label="serve")
-        participant_url = f"{base}/p/{link.token}  (session {sid})"
-    return f"{base}/observe/{observer.token}", participant_url
+        if active:
+            participant_url = f"{base}/p/{active[0].token}  (session {sid})"
+    return observer_url, participant_url
+
+
+def startup_lines(observer_url: str | None, participant_url: str | None) -> list[str]:
+    """The observer and participant lines ``serve`` prints."""
+    return [
+        f"  observer:    {observer_url}"
+        if observer_url
+        else "  observer:    none printed; create a link on the dashboard (Links),"
+        " or start with --observer-link",
+        f"  participant: {participant_url}"
+        if participant_url
+        else "  participant: no active link; create one on the dashboard (Links)",
+    ]
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,17 +134,16 @@ def run(args: argparse.Namespace) -> int:
     password = first_run(svc)
     scheme = "https" if settings.ssl_certfile else "http"
     base = f"{scheme}://{_display_host(settings.host)}:{settings.port}"
-    observer_url, participant_url = startup_links(svc, base)
+    observer_url, participant_url = startup_links(
+        svc, base, observer_link=settings.startup_observer_link
+    )
     out = sys.stdout
     for w in warnings:
         print(w, file=sys.stderr)
     print(f"impedance-lab serving {Path(settings.data_dir).resolve()}", file=out)
     print(f"  dashboard:   {base}/dashboard", file=out)
-    print(f"  observer:    {observer_url}", file=out)
-    print(
-        f"  participant: {participant_url or 'create a session on the dashboard, then a link'}",
-        file=out,
-    )
+    for line in startup_lines(observer_url, participant_url):
+        print(line, file=out)
     if password is not None:
         print("  first run: created clinician account 'admin' with password", file=out)
         print(f"      {password}", file=out)

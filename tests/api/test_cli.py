@@ -119,10 +119,14 @@ def test_first_run_creates_admin_once_and_links(tmp_path) -> None:
     password = first_run(svc)
     assert password and svc.accounts.verify("admin", password)
     assert first_run(svc) is None  # never twice, never a second password
-    observer, participant = startup_links(svc, "http://127.0.0.1:8000")
-    assert observer.startswith("http://127.0.0.1:8000/observe/") and participant is None
+    observer, participant = startup_links(svc, "http://127.0.0.1:8000", observer_link=True)
+    assert observer is not None and participant is None
+    assert observer.startswith("http://127.0.0.1:8000/observe/")
     make_session(svc.data_root, "S1")
-    observer2, participant = startup_links(svc, "http://127.0.0.1:8000")
+    observer2, participant = startup_links(svc, "http://127.0.0.1:8000", observer_link=True)
     assert observer2 == observer  # an active link is reused, not multiplied
-    assert participant is not None and "/p/" in participant and "S1" in participant
-    assert startup_links(svc, "http://127.0.0.1:8000")[1] == participant
+    # No participant link is minted at startup (tests/security/test_startup.py).
+    assert participant is None
+    link = svc.links.create("participant", "S1")
+    participant = startup_links(svc, "http://127.0.0.1:8000")[1]
+    assert participant is not None and f"/p/{link.token}" in participant and "S1" in participant
