@@ -90,6 +90,12 @@ def _link2(
     return frame
 
 
+OBSERVER_LEGEND = (
+    "**Read-only view.** Solid green: the plant (q_f) · blue ghost: the intent (q_r) ·"
+    " arrow: the external torque · purple: the target."
+)
+
+
 def build_scene(
     server: viser.ViserServer,
     geometry: ArmGeometry,
@@ -99,7 +105,11 @@ def build_scene(
     """Add every node of the module docstring to `server` and return the moving ones."""
     scene = server.scene
     scene.set_up_direction("+z")
-    server.gui.configure_theme(show_share_button=False, show_logo=False)
+    server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="small")
+    # Viser shows its server controls (the server URL, which carries the observer's
+    # token, Dev Settings and the scene tree) whenever the panel has no GUI of its own:
+    # one read-only legend keeps them folded away behind the panel's settings icon.
+    server.gui.add_markdown(OBSERVER_LEGEND)
     scene.add_grid("/ground", width=2.0, height=2.0, cell_size=0.1, section_size=0.5)
 
     base, j1, j2 = geometry.base_m, geometry.joint1_m, geometry.joint2_m

@@ -1,7 +1,9 @@
+// @ts-check
 // Live panels of the dashboard: signal bars, progress bars, strip charts, trials, events.
 
-import { el, fmtNum, fmtTime } from "./api.js";
-import { $, S, hooks, setProgress } from "./dash_common.js";
+import { el, fmtNum, getJSON } from "./api.js";
+import { $, S, hooks, message, setProgress } from "./dash_common.js";
+import { logEvent } from "./dash_log.js";
 import { addChart } from "./stripchart.js";
 
 // ---------------------------------------------------------------- charts
@@ -98,7 +100,8 @@ export function onProgress(p) {
     setProgress(id, frac, text, p.state === "done" ? "done" : p.state === "failed" ? "failed" : "");
   } else if (p.kind === "signal_check") {
     updateBars(p.rms, p.flags);
-    $("signal-note").textContent = `signal check · ${fmtNum(p.remaining_s, 0)} s left`;
+    $("signal-note").textContent = S.phase === "signal_check"
+      ? `signal check · ${fmtNum(p.remaining_s, 0)} s left` : "EMG RMS per channel";
   } else if (p.kind === "block") {
     if (p.waiting_for === "participant") $("p-block").querySelector("[data-text]").textContent = "waiting for the participant";
   }
@@ -106,66 +109,84 @@ export function onProgress(p) {
 
 // ---------------------------------------------------------------- trials and events
 
+/** One attempt of a trial: the stored row (end_t_s) and the live event (t_s) end at the
+ * same session time, so that is the key (an aborted and a repeated attempt differ). */
+function trialKey(t) {
+  const end = t.end_t_s ?? t.t_s;
+  return `${t.block_index}/${t.trial_index}/${typeof end === "number" ? end.toFixed(3) : ""}`;
+}
+
+export function clearTrials() {
+  S.trialsShown.clear();
+  $("trials").querySelector("tbody").replaceChildren();
+  $("trials-empty").hidden = false;
+  $("trials-summary").textContent = "";
+}
+
+/** The stored trials of the open session (after a reload or reconnect). */
+export async function loadTrials() {
+  const sid = S.sessionId;
+  if (!sid) return;
+  try {
+    const detail = await getJSON(`/api/sessions/${sid}`);
+    if (detail.channels) {
+      S.channels = detail.channels;
+      buildBars(detail.n_channels || 8);
+    }
+    $("report-link").hidden = !detail.report;
+    $("report-link").href = `/sessions/${sid}/report`;
+    const trials = await getJSON(`/api/sessions/${sid}/trials`);
+    if (sid !== S.sessionId) return;
+    trials.sort((a, b) => (a.end_t_s ?? 0) - (b.end_t_s ?? 0));
+    for (const t of trials) addTrial(t, false);
+  } catch (e) {
+    message("cmd-msg", `Could not load trials: ${e.message}`, "bad");
+  }
+}
+
 export function addTrial(t, fresh) {
-  const key = `${t.block_index}/${t.trial_index}/${t.attempt ?? ""}`;
+  const key = trialKey(t);
   if (S.trialsShown.has(key)) return;
   S.trialsShown.add(key);
   const ok = t.outcome === "success";
+  const aborted = t.outcome === "aborted";
   const elapsed = t.elapsed_s ?? (t.measures && t.measures.elapsed_s) ?? (t.end_t_s != null && t.start_t_s != null ? t.end_t_s - t.start_t_s : null);
   const near = t.near_misses ?? (t.measures && t.measures.near_misses);
   const target = t.target_deg ?? (t.target_rad != null ? (t.target_rad * 180) / Math.PI : null);
-  const row = el("tr", { class: fresh ? "fresh" : "" },
+  const row = el("tr", { class: `${fresh ? "fresh" : ""}${aborted ? " aborted" : ""}`, "data-key": key },
     el("td", { text: t.block_index != null ? t.block_index + 1 : "—" }),
     el("td", { class: "num", text: t.trial_index != null ? t.trial_index + 1 : "—" }),
     el("td", { class: "num", text: `${fmtNum(target, 0)}°` }),
-    el("td", {}, el("span", { class: `badge ${ok ? "ok" : "bad"}`, text: t.outcome })),
+    el("td", {}, el("span", { class: `badge ${ok ? "ok" : aborted ? "" : "bad"}`, text: aborted ? "aborted (repeated)" : t.outcome })),
     el("td", { class: "num", text: fmtNum(elapsed, 2) }),
     el("td", { class: "num", text: near ?? "—" }));
   const body = $("trials").querySelector("tbody");
   body.prepend(row);
   $("trials-empty").hidden = true;
   const rows = [...body.children];
-  const n = rows.length;
+  const nAborted = rows.filter((r) => r.classList.contains("aborted")).length;
+  const n = rows.length - nAborted;
   const success = rows.filter((r) => r.querySelector(".badge.ok")).length;
-  $("trials-summary").textContent = `${n} trials · ${success} successful`;
-}
-
-const QUIET_EVENTS = new Set(["activity_end"]);
-
-function describeEvent(e) {
-  const skip = new Set(["kind", "t_s", "session_id", "block_index", "trial_index", "plan"]);
-  const parts = [];
-  if (e.block_index != null) parts.push(`block ${e.block_index + 1}`);
-  if (e.trial_index != null) parts.push(`trial ${e.trial_index + 1}`);
-  for (const [k, v] of Object.entries(e)) {
-    if (skip.has(k) || v === null || v === undefined) continue;
-    if (typeof v === "object") continue;
-    parts.push(`${k}=${typeof v === "number" ? +v.toFixed(3) : v}`);
-  }
-  return parts.join(" · ");
+  $("trials-summary").textContent = `${n} trials · ${success} successful`
+    + (nAborted ? ` · ${nAborted} aborted attempt${nAborted === 1 ? "" : "s"} (repeated)` : "");
 }
 
 export function addEvent(e) {
-  if (!e || QUIET_EVENTS.has(e.kind)) return;
-  const fault = e.kind === "fault" || e.kind.endsWith("_failed") || e.kind === "source_stalled" || e.kind === "source_lost";
-  if (fault) {
-    S.faults += 1;
-    const fc = $("fault-count");
-    fc.textContent = `${S.faults} fault${S.faults === 1 ? "" : "s"}`;
-    fc.className = "pill bad";
-  }
-  const log = $("log");
-  log.prepend(el("li", { class: fault ? "fault" : "" },
-    el("span", { class: "t", text: fmtTime(e.t_s) }),
-    el("span", { class: "k", text: e.kind.replaceAll("_", " ") }),
-    el("span", { class: "d", text: describeEvent(e), title: describeEvent(e) })));
-  while (log.children.length > 300) log.lastChild.remove();
+  if (!e || typeof e.kind !== "string") return;
+  logEvent(e);
   if (e.kind === "trial_end") addTrial(e, true);
+  if (e.kind === "trial_aborted") addTrial({ ...e, outcome: "aborted" }, true);
+  if (e.kind === "trial_end" && e.trials_in_block) {
+    const done = e.trial_index + 1;
+    setProgress("p-block", done / e.trials_in_block, `block ${e.block_index + 1} · ${done} of ${e.trials_in_block} trials done`);
+  }
   if (e.kind === "signal_check_done") $("signal-note").textContent = e.ok ? "signal check passed" : "signal check: see the flags";
+  // Whatever ended the signal check (done, aborted), its countdown is over.
+  if (e.kind === "activity_end" && e.phase === "signal_check" && e.outcome !== "completed") $("signal-note").textContent = `signal check ${e.outcome || "ended"}`;
   if (e.kind === "calibration_done") setProgress("p-calibration", 1, "done", "done");
   if (e.kind === "calibration_failed") setProgress("p-calibration", 1, `failed: ${e.reason || ""}`, "failed");
   if (e.kind === "acquisition_end") $("p-acquisition").classList.add("done");
-  if (e.kind === "block_end") setProgress("p-block", 1, "block complete", "done");
+  if (e.kind === "block_end") setProgress("p-block", 1, `block ${e.block_index + 1} complete`, "done");
   if (e.kind === "source_selected" || e.kind === "session_created") hooks.refreshSessionInfo();
 }
 
@@ -181,6 +202,11 @@ export function onState(f) {
   charts.k.push(t, { k: f.k_nm_rad });
   charts.d.push(t, { d: f.d_nm_s_rad });
   charts.tau.push(t, { tau_f: f.tau_f_nm, tau_ext: f.tau_ext_nm });
+  if (f.trials_in_block && f.trial_index != null && (f.phase === "block" || f.phase === undefined)) {
+    // The running trial, frame by frame (the session message comes only at segment changes).
+    const bi = f.block_index != null ? `block ${f.block_index + 1} · ` : "";
+    setProgress("p-block", f.trial_index / f.trials_in_block, `${bi}trial ${f.trial_index + 1} of ${f.trials_in_block}`);
+  }
   const src = $("source-state");
   if (f.source_state) {
     src.hidden = false;

@@ -1,3 +1,4 @@
+// @ts-check
 // Clinician dashboard: sessions, links, exports, session control, live signals, trials, events.
 // Live data arrives on /ws/clinician (snapshot first, then state/events/progress/session);
 // commands go over the same socket (fallback: POST /api/commands); everything else is JSON.
@@ -6,8 +7,12 @@
 import { el, fmtNum, getJSON, postJSON } from "./api.js";
 import { $, S, hooks, message, setProgress } from "./dash_common.js";
 import { loadProtocols, refreshExports, refreshLinks, refreshSessions } from "./dash_lists.js";
-import { addEvent, addTrial, buildBars, charts, onProgress, onState } from "./dash_live.js";
+import { argsOf, entryFor, refreshAllowedSoon, renderButtons, setAllowed } from "./dash_controls.js";
+import { addEvent, buildBars, charts, clearTrials, loadTrials, onProgress, onState } from "./dash_live.js";
+import { resetLog } from "./dash_log.js";
+import { onResultEvent, renderResults, resetResults } from "./dash_results.js";
 import { LiveSocket } from "./ws.js";
+import { renderHealth, setResync } from "./dash_health.js";
 
 const PHASE_TEXT = {
   idle: "No session open",
@@ -24,6 +29,8 @@ const PHASE_TEXT = {
   paused: "Paused",
 };
 const RUNNING = new Set(["signal_check", "calibration", "acquisition", "training", "instructions", "block", "questionnaire"]);
+// Which Progress row a done plan step fills (after a reload the steps say what is done).
+const STEP_ROW = { calibration: "p-calibration", acquisition: "p-acquisition" };
 const SOURCE_PARAM = {
   lsl: ["name", "LSL stream name (optional)"],
   replay: ["file", "recording under recordings/"],
@@ -77,10 +84,26 @@ function renderPlan() {
     const allDone = S.plan.filter((x) => x.kind === "trials" && x.block_index === i).every((x) => S.stepsDone.has(x.index));
     sel.append(el("option", { value: i, text: `${i + 1}. ${s.block_name}${allDone ? " ✓" : ""}` }));
   }
-  if (keep && [...sel.options].some((o) => o.value === keep)) sel.value = keep;
-  else {
-    const nxt = S.plan.find((x) => x.kind === "trials" && !S.stepsDone.has(x.index));
-    if (nxt) sel.value = String(nxt.block_index);
+  // The running block, else the first block not done, unless the clinician has just
+  // picked another one (kept until the next block starts).
+  const act = S.activity;
+  const runningBlock = act && act.block_index != null && (S.phase === "block" || S.phase === "instructions" || S.phase === "questionnaire" || S.phase === "paused")
+    ? String(act.block_index) : null;
+  const nxt = S.plan.find((x) => x.kind === "trials" && !S.stepsDone.has(x.index));
+  const auto = runningBlock ?? (nxt ? String(nxt.block_index) : null);
+  if (runningBlock !== null) S.blockPicked = false;
+  if (S.blockPicked && keep && [...sel.options].some((o) => o.value === keep)) sel.value = keep;
+  else if (auto !== null) sel.value = auto;
+  else if (keep) sel.value = keep;
+}
+
+/** Progress rows of finished steps (a reload must not show "—" for them). */
+function renderStepsDone() {
+  for (const st of S.plan) {
+    if (!S.stepsDone.has(st.index)) continue;
+    const id = st.kind === "training" ? `p-train-${st.method}` : STEP_ROW[st.kind];
+    const box = id && $(id);
+    if (box && !box.classList.contains("done")) setProgress(id, 1, "done", "done");
   }
 }
 
@@ -89,17 +112,7 @@ function renderControls() {
   const phase = S.phase;
   const running = RUNNING.has(phase);
   const paused = phase === "paused";
-  const busy = running || paused;
-  const hasSource = open && phase !== "setup";
-  const set = (sel, enabled) => document.querySelectorAll(sel).forEach((b) => { b.disabled = !enabled; });
-  set('[data-cmd="select_source"]', open && (!running || paused));
-  set('[data-cmd="signal_check"], [data-cmd="start_calibration"], [data-cmd="start_acquisition"], [data-cmd="train"], [data-cmd="start_block"], [data-cmd="next_step"]', hasSource && !busy);
-  set('[data-cmd="pause"]', running && phase !== "training" && phase !== "questionnaire");
-  set('[data-cmd="resume"]', paused);
-  set('[data-cmd="abort"]', busy);
-  set('[data-cmd="skip_questionnaire"]', phase === "questionnaire" && !!S.questionnaire);
-  const act = S.activity && S.activity.phase;
-  set('[data-cmd="redo_repetition"]', open && (act === "acquisition" || act === "calibration" || (!busy && phase !== "setup")));
+  renderButtons(); // enabled from the server's allowed_commands only
   $("new-participant-link").disabled = !open;
   $("export").disabled = !S.sessionId;
   $("phase").textContent = PHASE_TEXT[phase] || phase;
@@ -121,6 +134,8 @@ function refreshSessionsSoon() {
 function applySession(msg) {
   // The "session" topic and the snapshot share these keys (SessionRunner.describe).
   if (msg.phase && msg.phase !== S.phase) refreshSessionsSoon();
+  if (Array.isArray(msg.allowed_commands)) setAllowed(msg.allowed_commands);
+  else refreshAllowedSoon();
   if (msg.plan) S.plan = msg.plan;
   if (msg.steps_done) S.stepsDone = new Set(msg.steps_done);
   S.phase = msg.phase || S.phase;
@@ -141,48 +156,48 @@ function applySession(msg) {
   } else pill.hidden = true;
   if (msg.n_trials) {
     const i = msg.trial_index == null ? msg.n_trials : msg.trial_index;
-    setProgress("p-block", i / msg.n_trials, `trial ${Math.min(i + 1, msg.n_trials)} of ${msg.n_trials}`);
+    const b = msg.activity && msg.activity.block_index != null ? `block ${msg.activity.block_index + 1} · ` : "";
+    setProgress("p-block", i / msg.n_trials, `${b}trial ${Math.min(i + 1, msg.n_trials)} of ${msg.n_trials}`);
   }
   renderPlan();
+  renderStepsDone();
   renderControls();
 }
 
 // ---------------------------------------------------------------- snapshot
 
 function onSnapshot(d) {
-  const wasId = S.sessionId;
+  // Every (re)connect and reload: the whole view is rebuilt from this one snapshot.
   S.open = !!d.open;
   S.sessionId = d.open ? d.session_id : S.sessionId;
   S.phase = d.open ? d.phase : "idle";
+  renderHealth(d.health);
   $("top-session").textContent = d.open ? `session ${d.session_id}` : "no session open";
   $("session-label").textContent = d.open && d.session ? `${d.session.participant_code} · ${d.session.protocol}${d.session.source ? " · source " + d.session.source : ""}${d.session.calibrated ? " · calibrated" : ""}` : "";
+  setAllowed(d.allowed_commands);
+  resetLog(d.faults);
+  resetResults();
+  clearTrials();
+  for (const id of ["p-calibration", "p-acquisition", "p-train-M", "p-train-B", "p-block"]) setProgress(id, 0, "—");
   if (d.open) {
+    for (const c of Object.values(charts)) c.clear();
     applySession(d);
-    for (const p of Object.values(d.progress || {})) onProgress(p);
+    const progress = { ...(d.progress_by_kind || {}), ...(d.progress || {}) };
+    for (const p of Object.values(progress)) onProgress(p);
+    renderStepsDone();
     if (d.state) onState(d.state);
-    if (wasId !== S.sessionId) {
-      $("log").replaceChildren();
-      S.faults = 0;
-      S.trialsShown.clear();
-      $("trials").querySelector("tbody").replaceChildren();
-      $("trials-empty").hidden = false;
-      $("trials-summary").textContent = "";
-      for (const c of Object.values(charts)) c.clear();
-      for (const e of d.recent_events || []) addEvent(e);
-      loadTrials();
+    for (const e of d.recent_events || []) {
+      addEvent(e);
+      onResultEvent(e);
     }
+    renderResults(d.results);
+    loadTrials();
   } else {
     S.plan = [];
     S.stepsDone = new Set();
     S.activity = null;
     S.questionnaire = null;
     renderPlan();
-  }
-  const faults = d.faults && typeof d.faults === "object" ? Object.values(d.faults).reduce((a, b) => a + (+b || 0), 0) : 0;
-  if (faults > S.faults) {
-    S.faults = faults;
-    $("fault-count").textContent = `${faults} fault${faults === 1 ? "" : "s"}`;
-    $("fault-count").className = "pill bad";
   }
   renderControls();
   refreshSessions();
@@ -198,23 +213,6 @@ async function refreshSessionInfo() {
       $("session-label").textContent = `${s.participant_code} · ${s.protocol}${s.source ? " · source " + s.source : ""}${s.calibrated ? " · calibrated" : ""}`;
     }
   } catch { /* shown elsewhere */ }
-}
-
-async function loadTrials() {
-  if (!S.sessionId) return;
-  try {
-    const detail = await getJSON(`/api/sessions/${S.sessionId}`);
-    if (detail.channels) {
-      S.channels = detail.channels;
-      buildBars(detail.n_channels || 8);
-    }
-    $("report-link").hidden = !detail.report;
-    $("report-link").href = `/sessions/${S.sessionId}/report`;
-    const trials = await getJSON(`/api/sessions/${S.sessionId}/trials`);
-    for (const t of trials) addTrial(t, false);
-  } catch (e) {
-    message("cmd-msg", `Could not load trials: ${e.message}`, "bad");
-  }
 }
 
 // ---------------------------------------------------------------- commands
@@ -238,9 +236,14 @@ async function send(cmd) {
 document.querySelectorAll("[data-cmd]").forEach((b) => {
   b.addEventListener("click", () => {
     const type = b.dataset.cmd;
-    const cmd = { type };
-    if (type === "train") cmd.method = b.dataset.method;
-    if (type === "start_block") cmd.index = Number($("block-index").value || 0);
+    /** @type {Record<string, any>} */
+    const cmd = { type, ...argsOf(b) };
+    // The server's warning is the question; confirmed commands carry confirm: true.
+    const warning = entryFor(type, argsOf(b))?.warning;
+    if (warning) {
+      if (!confirm(warning)) return;
+      cmd.confirm = true;
+    }
     if (type === "abort" && !confirm("Abort the running step? Its data so far is kept.")) return;
     if (type === "skip_questionnaire") {
       // Names the form on screen, so a stale page cannot skip the next one.
@@ -293,6 +296,10 @@ $("new-observer-link").addEventListener("click", async () => {
   } catch (e) { message("cmd-msg", e.message, "bad"); }
 });
 $("refresh-sessions").addEventListener("click", refreshSessions);
+$("block-index").addEventListener("change", () => {
+  S.blockPicked = true;
+  renderButtons();
+});
 
 $("export").addEventListener("click", async () => {
   const btn = $("export");
@@ -323,9 +330,16 @@ const live = new LiveSocket("/ws/clinician", {
   },
   snapshot: onSnapshot,
   message(topic, data) {
+    if (topic === "health") {
+      renderHealth(data);
+      return;
+    }
     if (topic === "state") onState(data);
-    else if (topic === "events") addEvent(data);
-    else if (topic === "progress") onProgress(data);
+    else if (topic === "events") {
+      addEvent(data);
+      onResultEvent(data);
+      if (data && ["trial_start", "trial_end", "trial_aborted", "step_done"].includes(data.kind)) refreshAllowedSoon();
+    } else if (topic === "progress") onProgress(data);
     else if (topic === "session") {
       if (data.session_id !== S.sessionId || !S.open) {
         // Another session was opened: start from its full snapshot.
@@ -339,6 +353,7 @@ const live = new LiveSocket("/ws/clinician", {
 });
 
 hooks.send = send;
+setResync(() => getJSON("/api/state").then(onSnapshot).catch((e) => message("cmd-msg", e.message, "bad")));
 hooks.refreshSessionInfo = refreshSessionInfo;
 buildBars(8);
 renderControls();

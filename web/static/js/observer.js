@@ -1,3 +1,4 @@
+// @ts-check
 // Observer page: read-only live plots and a summary; the 3D view is viser's own page in
 // the iframe (relayed by the server behind the same token). Nothing is ever sent but pong.
 
@@ -48,21 +49,49 @@ function setSession(d) {
   p.textContent = d.phase || "";
 }
 
+// The status pill says what is true now: "live" while messages arrive (the last one less
+// than STALE_MS ago), "connected" when the socket is open but nothing flows (no session
+// running), "reconnecting" / "connecting" while the socket is down, "link withdrawn".
+const STALE_MS = 3000;
+const C = { socket: "connecting", lastMsg: -Infinity, open: false };
+function renderPill() {
+  const c = $("conn");
+  let text = C.socket;
+  let cls = "warn";
+  if (C.socket === "open") {
+    const flowing = performance.now() - C.lastMsg < STALE_MS;
+    text = flowing ? "live" : C.open ? "connected · no data" : "connected · no session";
+    cls = flowing ? "ok" : "plain";
+  } else if (C.socket === "closed") text = "reconnecting";
+  else if (C.socket === "stopped") [text, cls] = ["link withdrawn", "bad"];
+  if (c.textContent !== text) c.textContent = text;
+  c.className = `pill ${cls}`;
+  c.dataset.state = C.socket;
+}
+setInterval(renderPill, 500);
+
 const live = new LiveSocket(`/ws/observer/${token}`, {
   status(s) {
-    const c = $("conn");
-    const map = { open: ["live", "ok"], connecting: ["connecting", "warn"], closed: ["reconnecting", "warn"], stopped: ["link withdrawn", "bad"] };
-    const [text, cls] = map[s] || [s, ""];
-    c.textContent = text;
-    c.className = `pill ${cls}`;
+    C.socket = s;
+    renderPill();
   },
   snapshot(d) {
+    // A (re)connect: everything from this one snapshot.
+    C.open = !!d.open;
+    C.lastMsg = d.state ? performance.now() : C.lastMsg;
+    for (const c of Object.values(charts)) c.clear();
     setSession(d.open ? d : { open: false });
     if (d.state) onState(d.state);
+    renderPill();
   },
   message(topic, data) {
+    C.lastMsg = performance.now();
     if (topic === "state") onState(data);
-    else if (topic === "session") setSession({ ...data, open: true });
+    else if (topic === "session") {
+      C.open = true;
+      setSession({ ...data, open: true });
+    }
+    renderPill();
   },
 });
 live.connect();

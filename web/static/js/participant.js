@@ -1,3 +1,4 @@
+// @ts-check
 // Participant task page: a full-screen canvas redrawn at the display's rate
 // (requestAnimationFrame), interpolating the ~60 Hz state frames from /ws/participant/<token>.
 //
@@ -6,21 +7,43 @@
 // green circle of cursor_radius_dp dp; target = a purple circle of target_radius_dp dp;
 // 1 dp = px_per_dp CSS px. Nothing on this page names the method (M or B).
 //
+// The screen fits (fit()): when the protocol's axis (+-axis_limit_deg at px_per_deg, plus
+// room for its end labels) is wider than the window, everything is scaled by one factor
+// `scale` < 1: px per degree and both radii, so target and cursor keep their sizes in
+// degrees. The page reports {type: "screen", width_px, height_px, px_per_deg, scale,
+// targets_visible} to the server on (re)connect and on every resize.
+//
+// The server starts a trial only after the page says the task is on screen: in phase
+// "block" (not the instructions), visible, the page sends the command
+// {type: "task_shown", trial_index: n} once per trial index n (again after a reconnect).
+//
+// Mouse control (the keyboard/mouse source) is a setting of this tab (sessionStorage):
+// it survives every page transition (task -> questionnaire -> task) and reloads.
+//
 // For tests and diagnostics the canvas carries data attributes updated every drawn frame:
-// data-frames, data-phase, data-cursor-x, data-target-x, data-cue-x (CSS px, "" if hidden).
+// data-frames, data-phase, data-cursor-x, data-target-x, data-cue-x (CSS px, "" if hidden),
+// and after every fit: data-scale, data-px-per-deg-used, data-axis-x0, data-axis-x1,
+// data-targets-visible; data-task-shown is the last trial index acknowledged.
 
 import { LiveSocket } from "./ws.js";
 
-const canvas = document.getElementById("task");
-const ctx = canvas.getContext("2d");
-const token = canvas.dataset.token;
+const canvas = /** @type {HTMLCanvasElement} */ (document.getElementById("task"));
+const ctx = /** @type {CanvasRenderingContext2D} */ (canvas.getContext("2d"));
+const token = canvas.dataset.token || "";
 const G = {
   pxPerDeg: Number(canvas.dataset.pxPerDeg) || 10,
   pxPerDp: Number(canvas.dataset.pxPerDp) || 1,
   cursorDp: Number(canvas.dataset.cursorRadiusDp) || 8,
   targetDp: Number(canvas.dataset.targetRadiusDp) || 6,
   limitDeg: Number(canvas.dataset.axisLimitDeg) || 80,
+  /** @type {number[]} the protocol's targets [deg] (from the session message) */
+  targetsDeg: [],
+  scale: 1, // fit(): factor on the protocol's px sizes (<= 1)
+  ppd: Number(canvas.dataset.pxPerDeg) || 10, // px per degree in use = pxPerDeg * scale
+  targetsVisible: true,
 };
+// Room at each end of the axis for its tick labels ("-80°") [CSS px].
+const AXIS_MARGIN_PX = 28;
 
 const COLORS = {
   cursor: "#3ccf7d",
@@ -49,6 +72,8 @@ const L = {
   frames: 0,
   questionnaireUrl: null,
   connected: false,
+  /** @type {number | undefined} last trial index acknowledged with task_shown */
+  ackedTrial: undefined,
 };
 
 function keep(f) {
@@ -169,11 +194,16 @@ function setPhase(p) {
   L.phase = p;
   canvas.dataset.phase = p;
   updateOverlay();
+  ackTask();
 }
 
 function onSession(s) {
   if (!s) return;
-  L.session = s;
+  L.session = { ...(L.session || {}), ...s };
+  if (s.screen && Array.isArray(s.screen.targets_deg)) {
+    G.targetsDeg = s.screen.targets_deg.filter((v) => Number.isFinite(v));
+    fit();
+  }
   if (s.phase) setPhase(s.phase);
   const q = s.questionnaire;
   if (q && q.id) {
@@ -185,6 +215,38 @@ function onSession(s) {
     }
   }
   updateOverlay();
+  ackTask();
+}
+
+// ---------------------------------------------------------------- acknowledgements
+
+/** Tell the server the task is on screen, once per trial index (see the header). */
+function ackTask() {
+  const s = L.session || {};
+  const n = s.trial_index;
+  const onScreen = L.connected && L.phase === "block" && !s.awaiting_ready
+    && document.visibilityState === "visible" && !L.questionnaireUrl;
+  if (!onScreen || typeof n !== "number" || L.ackedTrial === n) return;
+  if (!live.isOpen) return;
+  L.ackedTrial = n;
+  // The runtime's participant command task_shown (trial_index 0-based, as in the session
+  // payload); a refusal (stale index) needs no action: the next session message retries.
+  live.command({ type: "task_shown", trial_index: n }).then((r) => {
+    if (r.ok) canvas.dataset.taskShown = String(n);
+  }, () => { if (L.ackedTrial === n) L.ackedTrial = undefined; });
+}
+document.addEventListener("visibilitychange", ackTask);
+
+/** Report the window and the scale in use (the server stores them with each trial). */
+function reportScreen() {
+  live.send({
+    type: "screen",
+    width_px: window.innerWidth,
+    height_px: window.innerHeight,
+    px_per_deg: +G.ppd.toFixed(4),
+    scale: +G.scale.toFixed(4),
+    targets_visible: G.targetsVisible,
+  });
 }
 
 readyBtn.addEventListener("click", async () => {
@@ -201,17 +263,39 @@ readyBtn.addEventListener("click", async () => {
 
 // ---------------------------------------------------------------- drawing
 
+/** Scale the protocol's geometry to the window (see the header); publishes the result. */
+function fit() {
+  const W = window.innerWidth;
+  const half = Math.max(1, W / 2 - AXIS_MARGIN_PX);
+  const want = G.limitDeg * G.pxPerDeg;
+  G.scale = want > half ? half / want : 1;
+  G.ppd = G.pxPerDeg * G.scale;
+  // Every target with its whole circle inside the drawn axis and the window.
+  const rDeg = (G.targetDp * G.pxPerDp) / G.pxPerDeg;
+  const visibleDeg = Math.min(G.limitDeg, half / G.ppd);
+  const far = G.targetsDeg.length ? Math.max(...G.targetsDeg.map(Math.abs)) : 0;
+  G.targetsVisible = far + rDeg <= visibleDeg + 1e-9 && window.innerHeight >= 200;
+  const d = canvas.dataset;
+  d.scale = G.scale.toFixed(4);
+  d.pxPerDegUsed = G.ppd.toFixed(4);
+  d.axisX0 = xOf(-G.limitDeg).toFixed(1);
+  d.axisX1 = xOf(G.limitDeg).toFixed(1);
+  d.targetsVisible = String(G.targetsVisible);
+  reportScreen();
+}
+
 function resize() {
   const dpr = window.devicePixelRatio || 1;
   canvas.width = Math.round(window.innerWidth * dpr);
   canvas.height = Math.round(window.innerHeight * dpr);
   ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
+  fit();
 }
 window.addEventListener("resize", resize);
-resize();
 
+/** @param {number} deg */
 function xOf(deg) {
-  return window.innerWidth / 2 + deg * G.pxPerDeg;
+  return window.innerWidth / 2 + deg * G.ppd;
 }
 
 function drawAxis(cy) {
@@ -259,8 +343,8 @@ function draw(now) {
   drawAxis(cy);
   const s = sample(now);
   const f = L.frame || {};
-  const rCursor = G.cursorDp * G.pxPerDp;
-  const rTarget = G.targetDp * G.pxPerDp;
+  const rCursor = G.cursorDp * G.pxPerDp * G.scale;
+  const rTarget = G.targetDp * G.pxPerDp * G.scale;
   const show = L.connected && (L.phase === "block" || L.phase === "acquisition" || L.phase === "paused" || L.phase === "calibration" || L.phase === "signal_check");
   let tx = "";
   let cx = "";
@@ -336,10 +420,16 @@ class VirtualEmg {
 const vemg = new VirtualEmg();
 vemg.wheelHold = 0;
 
-const toggle = document.getElementById("vemg-toggle");
-toggle.addEventListener("change", () => (toggle.checked ? vemg.start() : vemg.stop()));
+const toggle = /** @type {HTMLInputElement} */ (document.getElementById("vemg-toggle"));
+const VEMG_KEY = `impedance-lab.mouse-control.${token}`;
+toggle.addEventListener("change", () => {
+  // A setting of this tab: the questionnaire page and the next task page read it back.
+  sessionStorage.setItem(VEMG_KEY, toggle.checked ? "1" : "0");
+  if (toggle.checked) vemg.start();
+  else vemg.stop();
+});
 window.addEventListener("mousemove", (ev) => {
-  const span = G.limitDeg * G.pxPerDeg;
+  const span = G.limitDeg * G.ppd;
   vemg.wrist = Math.max(-1, Math.min(1, (ev.clientX - window.innerWidth / 2) / span));
 });
 window.addEventListener("wheel", (ev) => {
@@ -380,16 +470,26 @@ const live = new LiveSocket(`/ws/participant/${token}`, {
     else updateOverlay();
   },
   snapshot(d) {
+    // A (re)connect: rebuild everything from this one snapshot.
     L.prev = null;
     L.cur = null;
+    L.session = null;
+    L.ackedTrial = undefined;
     if (d.state) onFrame(d.state);
     onSession(d);
     setPhase(d.open ? d.phase || "ready" : "waiting");
     updateOverlay();
+    reportScreen();
+    ackTask();
   },
   message(topic, data) {
     if (topic === "state") onFrame(data);
     else if (topic === "session") onSession(data);
   },
 });
+resize();
+if (sessionStorage.getItem(VEMG_KEY) === "1") {
+  toggle.checked = true;
+  vemg.start();
+}
 live.connect();
