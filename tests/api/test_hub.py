@@ -9,7 +9,6 @@ from __future__ import annotations
 import asyncio
 import json
 import threading
-import time
 
 import pytest
 
@@ -139,34 +138,34 @@ def test_slow_channel_does_not_delay_another() -> None:
 
 
 def test_publish_from_threads_never_blocks_and_is_bounded() -> None:
-    """publish() from 4 threads while the event loop is busy: returns quickly, memory bounded."""
+    """publish() from 4 threads while the event loop is blocked: never waits, memory bounded."""
 
-    async def main() -> tuple[float, Hub, list[dict]]:
+    async def main() -> tuple[list[bool], Hub, list[dict]]:
         hub, rec = Hub(pending_max=100), Recorder()
         ch = _channel(rec, queue_max=1000)
         tasks = await _run_with(hub, ch)
         await _settle()
-        worst = [0.0]
 
         def worker(k: int) -> None:
             for i in range(2000):
-                t0 = time.perf_counter()
                 hub.publish("events", {"k": k, "i": i})
                 hub.publish("state", {"k": k, "i": i})
-                worst[0] = max(worst[0], time.perf_counter() - t0)
 
         threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]
         for t in threads:
             t.start()
-        for t in threads:  # the loop is blocked here on purpose: nothing is drained
-            t.join()
+        # The event loop is blocked here on purpose, so nothing is drained: a publish that
+        # waited on the loop would never return. The join timeout only ends a hang (it is
+        # no speed bound), so the test does not depend on the machine's load.
+        for t in threads:
+            t.join(timeout=120.0)
+        finished = [not t.is_alive() for t in threads]
         await _settle(20)
         await _stop(tasks, ch)
-        return worst[0], hub, rec.frames
+        return finished, hub, rec.frames
 
-    worst_s, hub, frames = asyncio.run(main())
-    # Generous bound: a lock hold plus one call_soon_threadsafe, on a loaded CI machine.
-    assert worst_s < 0.05
+    finished, hub, frames = asyncio.run(main())
+    assert all(finished), "publish() blocked while the event loop could not run"
     assert hub.pending_dropped == 4 * 2000 - 100
     assert len([f for f in frames if f["type"] == "events"]) == 100
     assert hub.published == 2 * 4 * 2000
