@@ -83,8 +83,10 @@ class AccountStore:
         with self.db.connect() as c:
             return c.execute("SELECT 1 FROM users WHERE name = ?", (name,)).fetchone() is not None
 
-    def add(self, name: str, password: str) -> Account:
-        """Create an account; AccountError if the name is taken or a field is bad."""
+    def add(self, name: str, password: str, *, must_change: bool = False) -> Account:
+        """Create an account; AccountError if the name is taken or a field is bad.
+        ``must_change``: a one-time password (every clinician page but the password
+        change refuses until it is changed)."""
         validate_user_name(name)
         digest = self.hasher.hash(validate_password(password))
         now = utc_now()
@@ -92,18 +94,28 @@ class AccountStore:
             if c.execute("SELECT 1 FROM users WHERE name = ?", (name,)).fetchone():
                 raise AccountError(f"user name: {name!r} already exists")
             c.execute(
-                "INSERT INTO users (name, password_hash, created_utc, updated_utc)"
-                " VALUES (?, ?, ?, ?)",
-                (name, digest, now, now),
+                "INSERT INTO users (name, password_hash, created_utc, updated_utc,"
+                " must_change_password) VALUES (?, ?, ?, ?, ?)",
+                (name, digest, now, now, int(must_change)),
             )
         return Account(name, now, now)
 
+    def must_change(self, name: str) -> bool:
+        """True while the account's password is a one-time password."""
+        with self.db.connect() as c:
+            row = c.execute(
+                "SELECT must_change_password FROM users WHERE name = ?", (name,)
+            ).fetchone()
+        return bool(row and row[0])
+
     def set_password(self, name: str, password: str) -> None:
-        """Change a password and end every web session of that account."""
+        """Change a password (it is no longer one-time) and end every web session of
+        that account."""
         digest = self.hasher.hash(validate_password(password))
         with self.db.connect() as c:
             cur = c.execute(
-                "UPDATE users SET password_hash = ?, updated_utc = ? WHERE name = ?",
+                "UPDATE users SET password_hash = ?, updated_utc = ?, must_change_password = 0"
+                " WHERE name = ?",
                 (digest, utc_now(), name),
             )
             if cur.rowcount == 0:

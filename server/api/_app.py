@@ -34,10 +34,17 @@ from server.api import (
     _routes_links,
     _routes_observer,
     _routes_participant,
+    _routes_password,
     _routes_sessions,
     _ws,
 )
-from server.api._deps import LinkInvalidError, LoginRequiredError, link_for
+from server.api._deps import (
+    PASSWORD_PATH,
+    LinkInvalidError,
+    LoginRequiredError,
+    PasswordChangeRequiredError,
+    link_for,
+)
 from server.api._hub import Hub
 from server.api._jsonsafe import FiniteJsonMiddleware, json_response, validation_error_body
 from server.api._relays import relay_admission
@@ -128,6 +135,10 @@ def create_app(
         path = request.url.path
         return RedirectResponse(f"/login?next={path}", status_code=303)
 
+    @app.exception_handler(PasswordChangeRequiredError)
+    async def _password_change(request: Request, exc: PasswordChangeRequiredError) -> Response:
+        return RedirectResponse(PASSWORD_PATH, status_code=303)
+
     @app.exception_handler(RequestValidationError)
     async def _invalid(request: Request, exc: RequestValidationError) -> Response:
         # FastAPI's default handler fails (500) on an error holding NaN: strict JSON here.
@@ -144,6 +155,7 @@ def create_app(
 
     for module in (
         _routes_auth,
+        _routes_password,
         _routes_dashboard,
         _routes_sessions,
         _routes_links,

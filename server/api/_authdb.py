@@ -59,6 +59,12 @@ class AuthDb:
         with self.connect() as c:
             for stmt in _SCHEMA:
                 c.execute(stmt)
+            # Added later: a one-time password must be changed at the first login.
+            cols = {row[1] for row in c.execute("PRAGMA table_info(users)")}
+            if "must_change_password" not in cols:
+                c.execute(
+                    "ALTER TABLE users ADD COLUMN must_change_password INTEGER NOT NULL DEFAULT 0"
+                )
 
     @contextlib.contextmanager
     def connect(self) -> Iterator[sqlite3.Connection]:

@@ -21,6 +21,18 @@ class LoginRequiredError(Exception):
     """A page needs a logged-in clinician: the handler redirects to /login."""
 
 
+class PasswordChangeRequiredError(Exception):
+    """The account still has its one-time password: the handler redirects to /password."""
+
+
+PASSWORD_PATH = "/password"
+
+
+def _one_time(request: Request, s: WebSession) -> bool:
+    svc: Services = request.app.state.services
+    return svc.accounts.must_change(s.user)
+
+
 class LinkInvalidError(Exception):
     """A participant/observer link that is unknown, revoked or stale (HTML 410 page)."""
 
@@ -52,6 +64,8 @@ def clinician_api(request: Request) -> WebSession:
     s = web_session(request)
     if s is None:
         raise HTTPException(401, "log in as a clinician first")
+    if _one_time(request, s):
+        raise HTTPException(403, f"change the one-time password first ({PASSWORD_PATH})")
     return s
 
 
@@ -59,6 +73,8 @@ def clinician_page(request: Request) -> WebSession:
     s = web_session(request)
     if s is None:
         raise LoginRequiredError()
+    if _one_time(request, s):
+        raise PasswordChangeRequiredError()
     return s
 
 

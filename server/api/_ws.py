@@ -292,8 +292,8 @@ def _origin_ok(ws: WebSocket, svc: Services) -> bool:
 async def clinician_ws(ws: WebSocket) -> None:
     svc = _svc(ws)
     session = svc.web_sessions.lookup(ws.cookies.get(COOKIE_NAME))
-    if not _origin_ok(ws, svc) or session is None:
-        await _refuse(ws)
+    if not _origin_ok(ws, svc) or session is None or svc.accounts.must_change(session.user):
+        await _refuse(ws)  # a one-time password must be changed first (/password)
         return
     cookie = ws.cookies.get(COOKIE_NAME)
     await _serve(

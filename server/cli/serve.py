@@ -77,7 +77,7 @@ def first_run(svc: Any) -> str | None:
     if svc.accounts.count() > 0:
         return None
     password = generate_password()
-    svc.accounts.add("admin", password)
+    svc.accounts.add("admin", password, must_change=True)  # changed at the first login
     return password
 
 
@@ -147,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
     if password is not None:
         print("  first run: created clinician account 'admin' with password", file=out)
         print(f"      {password}", file=out)
-        print("    (shown once; change it with: impedance-lab users passwd admin)", file=out)
+        print("    (shown once; you must change it when you first log in)", file=out)
     out.flush()
     config = uvicorn.Config(
         app,
