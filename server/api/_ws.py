@@ -346,7 +346,9 @@ async def participant_ws(ws: WebSocket, token: str) -> None:
 def session_is_open(svc: Services, session_id: str) -> bool:
     """True if ``session_id`` is the engine's open session (a failing engine: False)."""
     try:
-        return bool(svc.engine.snapshot(session_id).get("open"))
+        snap: object = svc.engine.snapshot(session_id)
+        # A JSON mapping, or a typed snapshot with an ``open`` field.
+        return bool(snap.get("open") if isinstance(snap, dict) else getattr(snap, "open", False))
     except Exception:
         _log.exception("snapshot failed")
         return False

@@ -76,6 +76,16 @@ async def _drain_until_closed(
     return ws.close_code, received
 
 
+def _session_message(session_id: str) -> Any:
+    """A "session" message of ``session_id`` as the runtime publishes it (typed payloads
+    where the runtime has them, else the plain dict it used to publish)."""
+    try:
+        from server.runtime.payloads import SessionInfo  # type: ignore[import-not-found]
+    except ImportError:
+        return {"session_id": session_id, "phase": "ready"}
+    return SessionInfo(session_id=session_id, phase="ready")
+
+
 def _clinician_cookie(live: Live) -> tuple[str, str]:
     """Log in over HTTP; (cookie header value, CSRF token)."""
     with live.client() as c:
@@ -213,7 +223,7 @@ def test_scoped_link_gets_no_3d_view_of_another_session(
         # The clinician opens S2: the engine publishes S2's session message, then
         # S2's plant moves the scene.
         live.engine.open("S2")
-        live.svc.hub.publish("session", {"session_id": "S2", "phase": "ready"})
+        live.svc.hub.publish("session", _session_message("S2"))
         scene.update(0.4, 0.1, 0.0, None)
         assert scene.tick(10_000.0 + scene.push_count)
         return await _drain_until_closed(relay)
