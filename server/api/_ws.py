@@ -41,6 +41,11 @@ from server.api._messages import (
     TaskShownMsg,
     parse_inbound,
 )
+from server.api._participant_errors import (
+    INPUT_NOT_ACCEPTED,
+    NO_SUCH_QUESTIONNAIRE,
+    participant_result,
+)
 from server.api._questionnaires import QuestionnaireUnavailableError, submit, utc_now
 from server.api._security import origin_allowed
 from server.api._services import Services
@@ -120,7 +125,7 @@ class _Conn:
         trial = msg.trial_index if msg.trial_index is not None else msg.trial
         cmd = TaskShown(session_id=self.session_id, trial_index=trial)
         result = await run_in_threadpool(self.svc.engine.handle, cmd, self.role)
-        self.channel.control({"type": "result", "id": msg.id, **result.model_dump(mode="json")})
+        self.channel.control(participant_result(msg.id, result))
 
     async def command(self, msg: CommandMsg) -> None:
         kind = msg.command.get("type")
@@ -136,6 +141,9 @@ class _Conn:
             where = ".".join(str(p) for p in err["loc"]) or "command"
             raise InboundError("invalid", f"command.{where}: {err['msg']}", msg.id) from None
         result = await run_in_threadpool(self.svc.engine.handle, cmd, self.role)
+        if self.role is Role.PARTICIPANT:  # engine texts may name other sessions, paths
+            self.channel.control(participant_result(msg.id, result))
+            return
         self.channel.control({"type": "result", "id": msg.id, **result.model_dump(mode="json")})
 
     def virtual_emg(self, msg: VirtualEmgInput) -> None:
@@ -146,7 +154,8 @@ class _Conn:
             now = time.monotonic()
             if now - self._last_vemg_error >= _ERROR_INTERVAL_S:
                 self._last_vemg_error = now
-                self.error(InboundError("not_accepted", str(exc)))
+                _log.debug("virtual_emg not accepted: %s", exc)
+                self.error(InboundError("not_accepted", INPUT_NOT_ACCEPTED))
 
     async def questionnaire(self, msg: QuestionnaireMsg) -> None:
         assert self.session_id is not None
@@ -161,8 +170,9 @@ class _Conn:
                 dict(msg.answers),
                 utc_now(),
             )
-        except (QuestionnaireUnavailableError, FileNotFoundError) as exc:
-            raise InboundError("not_found", str(exc), msg.id) from None
+        except (QuestionnaireUnavailableError, FileNotFoundError):
+            # Not str(exc): storage's message names the data root's path.
+            raise InboundError("not_found", NO_SUCH_QUESTIONNAIRE, msg.id) from None
         self.channel.control(
             {
                 "type": "result",
@@ -302,7 +312,7 @@ async def clinician_ws(ws: WebSocket) -> None:
         Role.CLINICIAN,
         session.key,
         None,
-        lambda: svc.engine.snapshot(None),
+        lambda: svc.engine.snapshot(None).to_wire(),
         lambda: svc.web_sessions.lookup(cookie) is not None,
         reserved=True,
     )
