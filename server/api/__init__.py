@@ -24,6 +24,7 @@ from server.api._channel import Channel, Outbound
 from server.api._hub import Hub
 from server.api._links import Link, LinkError, LinkStore
 from server.api._settings import Settings, SettingsError, is_loopback_host, load_secret_key
+from server.api._wiring import cpu_plan, pin_this_process
 
 __all__ = [
     "Account",
@@ -38,9 +39,11 @@ __all__ = [
     "Outbound",
     "Settings",
     "SettingsError",
+    "cpu_plan",
     "create_app",
     "generate_password",
     "is_loopback_host",
     "load_secret_key",
+    "pin_this_process",
     "validate_user_name",
 ]

@@ -94,8 +94,10 @@ class Settings(BaseSettings):
     # below); None: normal scheduling. Needs root or CAP_SYS_NICE: where refused, the
     # engine logs a warning, asks for nice -10 and runs anyway (health shows which).
     realtime_priority: Annotated[int, Field(ge=2, le=98)] | None = 10
-    # With >= 2 CPUs and engine_mode "process": the engine process on the last CPU, the
-    # web server (websocket encoding for every client) on the others.
+    # With >= 2 CPUs and engine_mode "process": the engine process pinned to the last CPU
+    # (its threads stay on one warm core; at real-time priority nothing ordinary can take
+    # it). The web server is not pinned: measured, confining it to the other CPU starved
+    # the websocket fan-out on a loaded machine (benchmarks/RESULTS.md).
     pin_cpus: bool = True
 
     @field_validator("host")

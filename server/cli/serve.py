@@ -42,6 +42,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="create (or reuse) an observer link for any session and print it",
     )
+    p.add_argument(
+        "--engine",
+        choices=("process", "inline"),
+        help="where the engine runs: its own process (default, the measured configuration)"
+        " or the web server's process",
+    )
+    p.add_argument(
+        "--realtime-priority",
+        type=int,
+        metavar="N",
+        help="SCHED_FIFO priority of the loop (default 10; 0: normal scheduling)",
+    )
+    p.add_argument(
+        "--no-pin", action="store_true", help="do not pin the engine process to the last CPU"
+    )
     p.set_defaults(func=run)
 
 
@@ -60,8 +75,14 @@ def settings_from_args(args: argparse.Namespace) -> Any:
         "ssl_keyfile": args.ssl_keyfile,
         "viser_enabled": False if args.no_3d else None,
         "startup_observer_link": getattr(args, "observer_link", None),
+        "engine_mode": getattr(args, "engine", None),
+        "pin_cpus": False if getattr(args, "no_pin", False) else None,
     }
-    return Settings(**{k: v for k, v in fields.items() if v is not None})
+    out = {k: v for k, v in fields.items() if v is not None}
+    prio = getattr(args, "realtime_priority", None)
+    if prio is not None:
+        out["realtime_priority"] = prio if prio > 0 else None
+    return Settings(**out)
 
 
 def _display_host(host: str) -> str:
@@ -141,6 +162,12 @@ def run(args: argparse.Namespace) -> int:
     for w in warnings:
         print(w, file=sys.stderr)
     print(f"impedance-lab serving {Path(settings.data_dir).resolve()}", file=out)
+    rt = settings.realtime_priority
+    print(
+        f"  engine:      {'its own process' if settings.engine_mode == 'process' else 'inline'}"
+        f", {'SCHED_FIFO ' + str(rt) if rt else 'normal scheduling'} (health on the dashboard)",
+        file=out,
+    )
     print(f"  dashboard:   {base}/dashboard", file=out)
     for line in startup_lines(observer_url, participant_url):
         print(line, file=out)

@@ -10,7 +10,7 @@ The payload (topic ``"health"``, and ``snapshot()["health"]``) is JSON-ready, SI
 
     {"state": "running", "level": "ok" | "warn", "t_s", "window_s", "ticks",
      "tick_p99_s", "lateness_p99_s", "missed_deadlines", "overruns", "tick_errors",
-     "scheduling", "cpus", "engine_mode", "can_restart", "message", "budget": {...}}
+     "scheduling", "cpus", "engine_mode", "pid", "can_restart", "message", "budget": {...}}
 
 ``level`` is decided here against DESIGN §5 (compute p99 < 1 ms, lateness p99 < 2 ms, no
 missed deadline), so the page shows it without re-implementing the rule. An engine
@@ -125,6 +125,7 @@ class HealthWindow:
             "scheduling": self.loop.realtime or "normal",
             "cpus": _cpus(),
             "engine_mode": "inline",
+            "pid": os.getpid(),
             "can_restart": False,
             "message": f"tick p99 {p99_text}, {missed} missed deadlines in {window:.0f} s",
             "budget": {

@@ -20,6 +20,7 @@ measured, tick compute p99 2.8-3.9 ms and missed deadlines in-process, against t
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing as mp
 import queue as queue_mod
@@ -42,6 +43,7 @@ from server.storage import Answer, DataRoot, DuplicateAnswerError
 _log = logging.getLogger(__name__)
 _CALL_TIMEOUT_S = 60.0
 _START_TIMEOUT_S = 120.0
+_RELAY_BATCH = 256
 
 __all__ = ["EngineProcess", "EngineProcessError", "default_engine"]
 
@@ -93,6 +95,7 @@ class EngineProcess:
         self.restarts = 0
         self.relayed = 0
         self.relay_errors = 0
+        self.relay_coalesced = 0  # older state frames skipped by a relay that fell behind
 
     # ----- life cycle -------------------------------------------------------------------
 
@@ -164,24 +167,38 @@ class EngineProcess:
     def _relay(self, gen: int, q: Any) -> None:
         while gen == self._gen:
             try:
-                topic, payload = q.get(timeout=0.5)
+                items = [q.get(timeout=0.5)]
             except queue_mod.Empty:
                 continue
             except (EOFError, OSError, ValueError):
                 return
-            if topic is None:
-                return
-            try:
-                if topic == SCENE_TOPIC:
-                    if self.scene is not None:
-                        self.scene.update(**payload)
-                else:
-                    if topic == "health":
-                        payload = {**payload, **self._process_facts()}
-                    self.publisher.publish(topic, payload)
-                self.relayed += 1
-            except Exception:
-                self.relay_errors += 1
+            # Whatever else is queued already goes out now, but of its "state" frames only
+            # the newest: a web server that fell behind (a loaded machine) catches up at
+            # once instead of relaying ever older frames (measured: seconds of backlog).
+            with contextlib.suppress(queue_mod.Empty, EOFError, OSError, ValueError):
+                while len(items) < _RELAY_BATCH:
+                    items.append(q.get_nowait())
+            newest = max((i for i, item in enumerate(items) if item[0] == "state"), default=-1)
+            for i, (topic, payload) in enumerate(items):
+                if topic is None:
+                    return
+                if topic == "state" and i != newest:
+                    self.relay_coalesced += 1
+                    continue
+                self._relay_one(topic, payload)
+
+    def _relay_one(self, topic: str, payload: Any) -> None:
+        try:
+            if topic == SCENE_TOPIC:
+                if self.scene is not None:
+                    self.scene.update(**payload)
+            else:
+                if topic == "health":
+                    payload = {**payload, **self._process_facts()}
+                self.publisher.publish(topic, payload)
+            self.relayed += 1
+        except Exception:
+            self.relay_errors += 1
 
     # ----- death and restart ------------------------------------------------------------
 
@@ -383,7 +400,12 @@ class EngineProcess:
         return out if isinstance(out, CommandResult) else CommandResult(**out)
 
     def stats(self) -> StatsReport:
-        own = {"relayed": self.relayed, "relay_errors": self.relay_errors, "deaths": self.deaths}
+        own = {
+            "relayed": self.relayed,
+            "relay_errors": self.relay_errors,
+            "relay_coalesced": self.relay_coalesced,
+            "deaths": self.deaths,
+        }
         if not self.running:
             return {"loop": {}, "health": self.down_health(), **own}
         out = self._call("stats")

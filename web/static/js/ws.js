@@ -2,10 +2,10 @@
 // ping/pong, reconnection with backoff, commands with replies.
 //
 // Server messages: {type: "snapshot", seq: {topic: n}, data}, {type: topic, seq, data}
-// for topic in state/events/progress/session, {type: "dropped", counts, total},
+// for topic in state/events/progress/session/health, {type: "dropped", counts, total},
 // {type: "ping", id}, {type: "result", id, ok, message, data}, {type: "error", code, message}.
 
-const TOPICS = ["state", "events", "progress", "session"];
+const TOPICS = ["state", "events", "progress", "session", "health"];
 
 export class LiveSocket {
   /**
