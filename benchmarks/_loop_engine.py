@@ -81,14 +81,22 @@ class _Ops:
 
 
 def build_engine(
-    data_dir: Path, publisher: Any, tick_hz: float, rt: int | None, child: bool
+    data_dir: Path,
+    publisher: Any,
+    tick_hz: float,
+    rt: int | None,
+    child: bool,
+    cpus: list[int] | None = None,
 ) -> tuple[Any, _Ops]:
-    from server.runtime import EngineProcess
-    from server.runtime._config import EngineConfig
+    """The engine as ``serve`` builds it for ``engine_mode`` process (``child``, pinned to
+    ``cpus``) or inline, with the benchmark's controller factory."""
+    from server.runtime import EngineConfig, EngineProcess
 
     cfg = EngineConfig(protocols_dir=REPO / "protocols", tick_hz=tick_hz, realtime_priority=rt)
     if child:
-        engine = EngineProcess(cfg, data_dir, publisher, factory="_loop_engine:make_engine")
+        engine = EngineProcess(
+            cfg, data_dir, publisher, factory="_loop_engine:make_engine", cpus=cpus
+        )
     else:
         engine = make_engine(cfg, data_dir, publisher)
     return engine, _Ops(engine, child)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import sys
 import time
 from typing import Any
@@ -65,6 +66,9 @@ def _observer_client(spec: dict[str, Any]) -> dict[str, Any]:
 
 def client_main(spec_json: str) -> int:
     """Run the observers of ``spec_json``; their result (or error) as one JSON line."""
+    # Browsers are not pinned: undo the CPU pinning inherited from the server's process.
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
     try:
         print(json.dumps(_observer_client(json.loads(spec_json))), flush=True)
     except Exception as exc:

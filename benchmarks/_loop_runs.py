@@ -39,12 +39,27 @@ class LatencyPublisher:
 # ----- runs ---------------------------------------------------------------------------
 
 
+def _placement(child: bool, pin: str) -> list[int] | None:
+    """Returns the engine process's CPUs (``pin`` "engine" or "both": the last CPU) and
+    pins this process, the web server's side, to the others for "both"; otherwise
+    (inline, or "none") nothing is pinned."""
+    import os
+
+    from server.api import cpu_plan, pin_this_process
+
+    everything = list(range(os.cpu_count() or 1))
+    plan = cpu_plan(everything) if child and pin in ("engine", "both") else None
+    pin_this_process(plan[1] if plan is not None and pin == "both" else everything)
+    return None if plan is None else plan[0]
+
+
 def run_publisher_only(
-    seconds: float, tick_hz: float, rt: int | None, child: bool
+    seconds: float, tick_hz: float, rt: int | None, child: bool, pin: str = "engine"
 ) -> dict[str, Any]:
     pub = LatencyPublisher()
     with tempfile.TemporaryDirectory() as tmp:
-        engine, ops = build_engine(Path(tmp) / "data", pub, tick_hz, rt, child)
+        cpus = _placement(child, pin)
+        engine, ops = build_engine(Path(tmp) / "data", pub, tick_hz, rt, child, cpus)
         engine.start()
         try:
             ops.start_block()
@@ -58,11 +73,18 @@ def run_publisher_only(
             engine.stop()
     lat = np.asarray(pub.latencies)
     out.update(observers=0, where="publisher", latency=lat, frames=[pub.frames], span_s=seconds)
+    out.update(engine="process" if child else "inline", engine_cpus=cpus)
     return out
 
 
 def run_websockets(
-    seconds: float, n_obs: int, stuck: int, tick_hz: float, rt: int | None, child: bool
+    seconds: float,
+    n_obs: int,
+    stuck: int,
+    tick_hz: float,
+    rt: int | None,
+    child: bool,
+    pin: str = "engine",
 ) -> dict[str, Any]:
     import uvicorn
 
@@ -77,7 +99,8 @@ def run_websockets(
         from server.api._hub import Hub
 
         hub = Hub()
-        engine, ops = build_engine(data_dir, hub, tick_hz, rt, child)
+        cpus = _placement(child, pin)
+        engine, ops = build_engine(data_dir, hub, tick_hz, rt, child, cpus)
         app = create_app(settings, engine=engine, hub=hub)
         server = uvicorn.Server(
             uvicorn.Config(app, host="127.0.0.1", port=0, log_level="warning", lifespan="on")
@@ -130,6 +153,8 @@ def run_websockets(
             server.should_exit = True
             th.join(30)
     out.update(
+        engine="process" if child else "inline",
+        engine_cpus=cpus,
         observers=n_obs,
         stuck=stuck,
         where="websocket",
