@@ -48,6 +48,9 @@ class EngineConfig:
     frontend_thread: bool | None = None
     reader_period_s: float = 0.005
     synchronous_publish: bool = False
+    # Longest wait for storage to confirm a questionnaire submission [s]; longer (or a
+    # failed write) keeps the answers in memory and tells the clinician (_answers).
+    answers_timeout_s: float = 5.0
 
     def __post_init__(self) -> None:
         n = self.steps_per_tick_exact
@@ -56,7 +59,9 @@ class EngineConfig:
                 f"tick_hz: 1/tick_hz ({1 / self.tick_hz:g} s) must be a whole number of"
                 f" steps of {self.step_s:g} s"
             )
-        for name in ("publish_hz", "scene_hz", "stall_timeout_s", "max_catchup_s"):
+        for name in (
+            "publish_hz", "scene_hz", "stall_timeout_s", "max_catchup_s", "answers_timeout_s"
+        ):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0")
 
