@@ -68,6 +68,9 @@ class Questionnaire(StrictModel):
     version: Annotated[int, Field(ge=1)] = 1
     title: Annotated[str, Field(min_length=1)]
     intro: str = ""
+    # The intro shown when the form comes in the middle of a block (every N trials):
+    # "the block you have just finished" would be wrong there. Empty: ``intro``.
+    intro_mid_block: str = ""
     items: Annotated[tuple[QuestionnaireItem, ...], Field(min_length=1)]
 
     @model_validator(mode="after")

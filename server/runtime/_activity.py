@@ -27,6 +27,11 @@ class CommandRefusedError(RuntimeError):
     """A command that does not apply now; the message says why (shown to the clinician)."""
 
 
+class QuestionnaireClosedError(ValueError):
+    """Answers for a questionnaire that is no longer open (skipped or declined a moment
+    before they arrived): nothing was stored; the message says so, for the participant."""
+
+
 @dataclass(frozen=True, slots=True)
 class TickContext:
     """One tick as an activity sees it (session time, seconds).

@@ -15,6 +15,7 @@ from typing import Any
 from server.protocol import MtuBounds, load_bounds
 
 from ._dataset import TrainingDataset, load_dataset
+from ._evaluate import trivial_rmse
 from ._progress import Progress
 from ._train_b import BSettings, train_b
 from ._train_m import MSettings, train_m
@@ -50,15 +51,20 @@ class SessionTrainer:
     ) -> dict[str, Any]:
         ds = self.dataset(dataset)
         if method == "M":
-            return train_m(
+            doc = train_m(
                 ds,
                 self.bounds,
                 self.m_settings,
                 progress=lambda p: progress_cb(p.as_dict()),
             )
-        if method == "B":
+        elif method == "B":
             progress_cb(Progress("B", 0, 1, float("nan"), 0.0, 0.0).as_dict())
             doc = train_b(ds, self.b_settings)
             progress_cb(Progress("B", 1, 1, float("nan"), doc["wall_time_s"], 0.0).as_dict())
-            return doc
-        raise ValueError(f"method: expected 'M' or 'B', got {method!r}")
+        else:
+            raise ValueError(f"method: expected 'M' or 'B', got {method!r}")
+        # The reference a clinician judges the model against: the training-mean angle.
+        evaluation = doc.setdefault("evaluation", {})
+        if isinstance(evaluation, dict):
+            evaluation.setdefault("trivial", trivial_rmse(ds))
+        return doc
