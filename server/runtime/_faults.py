@@ -16,7 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-
 # What each fault kind means, in one line for the clinician's event log.
 EXPLANATIONS: dict[str, str] = {
     "catchup_limited": (
