@@ -21,6 +21,7 @@ the time it was submitted.
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from typing import Any
@@ -30,6 +31,12 @@ from server.protocol import Questionnaire, validate_answers
 from server.runtime import QuestionnaireClosedError
 from server.runtime.commands import DeclineQuestionnaire, Role
 from server.storage import Answer, DuplicateAnswerError
+
+_log = logging.getLogger(__name__)
+NOT_SAVED = (
+    "Your answers could not be saved just now. They are kept: please tell the"
+    " experimenter, then press Submit again."
+)
 
 
 class QuestionnaireUnavailableError(LookupError):
@@ -48,7 +55,7 @@ class Due:
 @dataclass(slots=True)
 class SubmitResult:
     ok: bool
-    status: str  # "stored" | "declined" | "invalid" | "duplicate" | "not_due"
+    status: str  # "stored" | "declined" | "invalid" | "duplicate" | "not_due" | "storage_failed"
     errors: dict[str, str] = field(default_factory=dict)
     message: str = ""
 
@@ -143,8 +150,13 @@ def submit(
         svc.engine.store_answers(session_id, answers)
     except DuplicateAnswerError:
         return SubmitResult(False, "duplicate", message="These answers were already recorded.")
-    except QuestionnaireClosedError as exc:  # skipped or declined a moment before
-        return SubmitResult(False, "not_due", message=str(exc))
+    except QuestionnaireClosedError:  # skipped or declined a moment before
+        return SubmitResult(False, "not_due", message="This questionnaire is not open now.")
+    except Exception:  # disk full, storage timeout, engine process gone: never a 500
+        # The engine keeps the answers in memory and tells the clinician (a storage
+        # fault); the participant's page keeps them too and may submit again.
+        _log.exception("answers of session %s not stored", session_id)
+        return SubmitResult(False, "storage_failed", message=NOT_SAVED)
     result = svc.engine.questionnaire_answered(session_id, questionnaire_id, occasion)
     return SubmitResult(True, "stored", message=getattr(result, "message", ""))
 

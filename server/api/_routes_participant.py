@@ -230,6 +230,10 @@ async def questionnaire_submit(
         return _done(svc, request, link, "Your answers were already recorded.", 409)
     if result.status == "not_due":
         return _unavailable(svc, request, link, result.message, 409)
+    if result.status == "storage_failed":  # the form again, with the answers kept
+        errors = {"_form": result.message}
+        ctx = _form_ctx(svc, link, q, d, shown_at, values=values, errors=errors)
+        return _page(svc, request, "questionnaire.html", ctx, status=503)
     ctx = _form_ctx(svc, link, q, d, shown_at, values=values, errors=result.errors)
     return _page(svc, request, "questionnaire.html", ctx, status=422)
 

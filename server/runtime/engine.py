@@ -26,8 +26,16 @@ from pydantic import JsonValue
 
 from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._act_questionnaire import DeclinedBy
-from server.runtime._activity import CommandRefusedError
+from server.runtime._activity import CommandRefusedError, QuestionnaireClosedError
 from server.runtime._allowed import AllowedCommand, SessionFacts, allowed_commands, refusal
+from server.runtime._answers import (
+    AnswersNotStoredError,
+    UnstoredAnswers,
+    describe_form,
+    failed,
+    tell_and_hold,
+    wait_stored,
+)
 from server.runtime._clock import Clock, MonotonicClock
 from server.runtime._config import EngineConfig
 from server.runtime._faults import FaultLog
@@ -81,7 +89,7 @@ from server.runtime.ports import (
     StatsReport,
     Trainer,
 )
-from server.storage import Answer, DataRoot
+from server.storage import Answer, DataRoot, DuplicateAnswerError, StorageWriterError
 
 _log = logging.getLogger(__name__)
 
@@ -121,6 +129,8 @@ class Engine:
             else PublishPump(ScenePublisher(scene), synchronous=cfg.synchronous_publish)
         )
         self.faults = FaultLog(self._report_fault)
+        # Questionnaire answers a storage failure kept in memory (server.runtime._answers).
+        self.unstored = UnstoredAnswers()
         self._deps = RunnerDeps(
             controller_factory=controller_factory or default_controller_factory,
             trainer=trainer,
@@ -397,22 +407,39 @@ class Engine:
         ``QuestionnaireClosedError``, nothing stored); storing closes it (the protocol
         continues), so the later ``questionnaire_answered`` call only confirms.
         """
+        what, timeout_s = describe_form(answers), self.config.answers_timeout_s
         with self._command_lock:
             runner = self.runner
-            if runner is not None and runner.session.session_id == session_id:
-                # Checked, stored and closed under the command lock: a skip racing this
-                # submission comes either before (the answers are refused with
-                # QuestionnaireClosedError, nothing stored) or after (the skip is refused:
-                # no questionnaire is waiting) -- never both, never lost silently.
+            try:
+                if runner is not None and runner.session.session_id == session_id:
+                    # Checked, stored and closed under the command lock: a skip racing this
+                    # submission comes either before (the answers are refused with
+                    # QuestionnaireClosedError, nothing stored) or after (the skip is
+                    # refused: no questionnaire is waiting) -- never both, never lost
+                    # silently. The wait for the commit is bounded (answers_timeout_s).
+                    with self._lock:
+                        ref, occasion = runner.questionnaire_open_for(answers)
+                    try:
+                        fut = runner.session.writer.append_answers(answers, wait=False)
+                    except StorageWriterError as exc:  # the writer stopped earlier
+                        fut = failed(exc)
+                    n = wait_stored(fut, timeout_s, what)
+                    with self._lock:
+                        runner.questionnaire_answered(self._now(), ref, occasion)
+                else:
+                    store = self.data_root.open_session(session_id)
+                    with store.writer() as writer:
+                        n = wait_stored(writer.append_answers(answers, wait=False), timeout_s, what)
+            except AnswersNotStoredError as exc:
+                self.unstored.keep(session_id, answers)  # until stored or refused
                 with self._lock:
-                    ref, occasion = runner.questionnaire_open_for(answers)
-                n = int(runner.session.writer.append_answers(answers, wait=True).result())
-                with self._lock:
-                    runner.questionnaire_answered(self._now(), ref, occasion)
-                return n
-            store = self.data_root.open_session(session_id)
-            with store.writer() as writer:
-                return int(writer.append_answers(answers, wait=True).result())
+                    tell_and_hold(self.runner, self.faults, self._now(), exc)
+                raise
+            except (DuplicateAnswerError, QuestionnaireClosedError):
+                self.unstored.drop(session_id, answers)  # refused: nothing to keep
+                raise
+            self.unstored.drop(session_id, answers)
+            return n
 
     def questionnaire_answered(
         self, session_id: str, questionnaire: str, occasion: int | None = None
