@@ -58,7 +58,19 @@ class QuestionnaireMsg(_Msg):
     answers: Annotated[dict[Annotated[str, Field(max_length=32)], str], Field(max_length=64)]
 
 
+class TaskShownMsg(_Msg):
+    """The participant's page shows the task now (after the instructions, a form, a
+    reload): the engine starts the segment's trials only after this. ``trial`` (or
+    ``trial_index``) is the session payload's 0-based ``trial_index``."""
+
+    type: Literal["task_shown"]
+    id: MsgId = None
+    trial: Annotated[int, Field(ge=0, le=100_000)] | None = None
+    trial_index: Annotated[int, Field(ge=0, le=100_000)] | None = None
+
+
 MODELS: dict[str, type[BaseModel]] = {
+    "task_shown": TaskShownMsg,
     "ping": PingMsg,
     "pong": PongMsg,
     "command": CommandMsg,
@@ -68,7 +80,9 @@ MODELS: dict[str, type[BaseModel]] = {
 
 ALLOWED_MESSAGES: dict[Role, frozenset[str]] = {
     Role.CLINICIAN: frozenset({"ping", "pong", "command"}),
-    Role.PARTICIPANT: frozenset({"ping", "pong", "command", "virtual_emg", "questionnaire"}),
+    Role.PARTICIPANT: frozenset(
+        {"ping", "pong", "command", "virtual_emg", "questionnaire", "task_shown"}
+    ),
     Role.OBSERVER: frozenset({"ping", "pong"}),
 }
 
