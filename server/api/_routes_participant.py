@@ -29,6 +29,7 @@ from server.api._questionnaires import (
     already_answered,
     decline,
     due,
+    intro_for,
     questionnaire_of,
     submit,
     utc_now,
@@ -129,6 +130,9 @@ def _form_ctx(
         "values": values or {},
         "errors": errors or {},
         "prefix": ITEM_PREFIX,
+        # the protocol's wording for a form in the middle of a block ("the trials you
+        # have just done"), else its intro
+        "intro": intro_for(svc, link.session_id or "", q),
     }
 
 

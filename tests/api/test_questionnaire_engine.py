@@ -112,4 +112,21 @@ def test_the_clinician_skips_through_the_commands_route(live: Live) -> None:
     (ev,) = live.stored().events("questionnaire_skipped")
     assert (ev.payload["by"], ev.payload["reason"]) == ("clinician", "no time left")
     again = live.client.post("/api/commands", json=cmd, headers={"X-CSRF-Token": csrf})
-    assert again.status_code == 409 and "no questionnaire is waiting" in again.json()["message"]
+    assert again.status_code == 409 and "no questionnaire is waiting" in again.json()["message"].lower()
+
+
+def test_answers_sent_after_a_skip_are_refused_in_words_and_not_stored(live: Live) -> None:
+    """The form was open on the participant's screen when the clinician skipped it: the
+    submission is refused with a message saying so, never stored as well as skipped."""
+    html = live.client.get(FORM.format(live.token)).text  # the form is on the screen
+    csrf = login(live.client)
+    cmd = {"type": "skip_questionnaire", "session_id": live.sid}
+    assert live.client.post("/api/commands", json=cmd, headers={"X-CSRF-Token": csrf}).is_success
+    hidden = dict(re.findall(r'<input type="hidden" name="([a-z_]+)" value="([^"]*)"', html))
+    data = {**hidden, **{f"item_{k}": v for k, v in ANSWERS.items()}}
+    resp = live.client.post(FORM.format(live.token), data=data)
+    assert resp.status_code == 409
+    assert "not stored" in resp.text or "not open now" in resp.text
+    store = live.stored()
+    assert store.answers() == []
+    assert len(store.events("questionnaire_skipped")) == 1

@@ -180,3 +180,23 @@ def test_expired_session_closes_the_clinician_websocket(make_env) -> None:
                 if msg["type"] == "ping":
                     ws.send_json({"type": "pong", "id": msg["id"]})
     assert info.value.code == 4001
+
+
+def test_the_participant_page_acknowledges_the_task_for_its_own_session(env: Env) -> None:
+    """``{"type": "task_shown", "trial": n}`` from the task page becomes the engine's
+    TaskShown command on the page's own session (trials wait for it); observers may not."""
+    env.engine.open("S1")
+    p = env.participant_link()
+    with env.client.websocket_connect(f"/ws/participant/{p.token}", headers=ORIGIN) as ws:
+        ws.receive_json()
+        ws.send_json({"type": "task_shown", "id": "a1", "trial": 2})
+        result = _until(ws, lambda m: m["type"] == "result" and m.get("id") == "a1")
+    assert result["ok"] is True
+    ((cmd, role),) = env.engine.handled
+    assert (cmd.type, cmd.trial_index, cmd.session_id, role) == ("task_shown", 2, "S1", "participant")
+    o = env.observer_link("S1")
+    with env.client.websocket_connect(f"/ws/observer/{o.token}", headers=ORIGIN) as ws:
+        ws.receive_json()
+        ws.send_json({"type": "task_shown", "id": "o1", "trial": 2})
+        err = _until(ws, lambda m: m["type"] == "error")
+    assert err["code"] == "forbidden" and len(env.engine.handled) == 1
