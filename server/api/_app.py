@@ -46,11 +46,11 @@ from server.api._deps import (
     link_for,
 )
 from server.api._hub import Hub
-from server.api._jsonsafe import FiniteJsonMiddleware, json_response, validation_error_body
 from server.api._relays import relay_admission
 from server.api._security import BodyLimitMiddleware, SecurityHeadersMiddleware
 from server.api._services import Services, build_services
 from server.api._settings import Settings
+from server.api._strictjson import FiniteJsonMiddleware, json_response, validation_error_body
 from server.api._wiring import default_engine
 from server.runtime.ports import EngineAPI
 from server.storage import DataRoot

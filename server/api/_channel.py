@@ -21,8 +21,8 @@ from collections import deque
 from collections.abc import Awaitable, Callable
 from typing import Any
 
-from server.api._jsonsafe import dumps
 from server.api._views import View
+from server.runtime.payloads import Payload, encode_json
 
 CONTROL_MAX = 64
 
@@ -32,7 +32,7 @@ class Outbound:
 
     __slots__ = ("_encoded", "payload", "seq", "topic")
 
-    def __init__(self, topic: str, seq: int, payload: dict) -> None:
+    def __init__(self, topic: str, seq: int, payload: Payload) -> None:
         self.topic = topic
         self.seq = seq
         self.payload = payload
@@ -43,7 +43,9 @@ class Outbound:
         if key not in self._encoded:
             data = view(self.topic, self.payload)
             self._encoded[key] = (
-                None if data is None else dumps({"type": self.topic, "seq": self.seq, "data": data})
+                None
+                if data is None
+                else encode_json({"type": self.topic, "seq": self.seq, "data": data}).decode()
             )
         return self._encoded[key]
 
@@ -102,7 +104,7 @@ class Channel:
     def control(self, obj: dict[str, Any]) -> None:
         """Queue a control message (sent before any data)."""
         if not self._closed:
-            self._control.append(dumps(obj))
+            self._control.append(encode_json(obj).decode())
             self._wake.set()
 
     def close(self, code: int) -> None:
@@ -129,7 +131,8 @@ class Channel:
             return self._control.popleft()
         if self._dropped:
             counts, self._dropped = self._dropped, {}
-            return dumps({"type": "dropped", "counts": counts, "total": self.dropped_total})
+            msg = {"type": "dropped", "counts": counts, "total": self.dropped_total}
+            return encode_json(msg).decode()
         if self._queue:
             return self._queue.popleft()[1]
         if self._state is not None:

@@ -27,6 +27,7 @@ from collections.abc import Callable
 from typing import Protocol
 
 from server.api._channel import Channel, Outbound
+from server.runtime.payloads import Payload
 from server.runtime.ports import TOPICS
 
 PENDING_MAX = 10_000
@@ -54,8 +55,8 @@ class Hub:
         self._lock = threading.Lock()
         self._loop: asyncio.AbstractEventLoop | None = None
         self._scheduled = False
-        self._state: dict | None = None
-        self._pending: deque[tuple[str, dict]] = deque()
+        self._state: Payload | None = None
+        self._pending: deque[tuple[str, Payload]] = deque()
         self._pending_max = int(pending_max)
         self._channels: set[Channel] = set()
         self._relays: set[Closable] = set()
@@ -68,12 +69,12 @@ class Hub:
 
     # -- engine side (any thread) --------------------------------------------------------
 
-    def publish(self, topic: str, payload: dict) -> None:
-        """Thread-safe, non-blocking; unknown topics and non-dict payloads are counted, dropped."""
-        if topic not in self._seq or not isinstance(payload, dict):
+    def publish(self, topic: str, payload: Payload) -> None:
+        """Thread-safe, non-blocking; unknown topics and untyped payloads are counted, dropped."""
+        if topic not in self._seq or not isinstance(payload, Payload):
             self.unknown_topics += 1
             return
-        sid = payload.get("session_id")
+        sid = getattr(payload, "session_id", None)
         if topic in ("state", "session") and isinstance(sid, str):
             self.last_session_id = sid  # one attribute store: atomic, read lock-free
         with self._lock:
@@ -125,7 +126,7 @@ class Hub:
         if state is not None:
             self._fan_out(channels, "state", state)
 
-    def _fan_out(self, channels: tuple[Channel, ...], topic: str, payload: dict) -> None:
+    def _fan_out(self, channels: tuple[Channel, ...], topic: str, payload: Payload) -> None:
         self._seq[topic] += 1
         msg = Outbound(topic, self._seq[topic], payload)
         for ch in channels:
@@ -180,7 +181,7 @@ class Hub:
             with contextlib.suppress(RuntimeError):
                 loop.call_soon_threadsafe(run)
 
-    def stats(self) -> dict:
+    def stats(self) -> dict[str, object]:
         return {
             "clients": {r: self.count(r) for r in ("clinician", "participant", "observer")},
             "relays": len(self._relays),

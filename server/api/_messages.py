@@ -23,7 +23,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from server.acquisition.keyboard import VirtualEmgInput
-from server.api._jsonsafe import NonFiniteNumberError, loads_finite
+from server.api._strictjson import NonFiniteNumberError, loads_finite
 from server.runtime.commands import Role
 
 MsgId = Annotated[int, Field(ge=0, lt=2**53)] | Annotated[str, Field(max_length=64)] | None

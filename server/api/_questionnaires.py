@@ -79,7 +79,7 @@ def questionnaire_of(svc: Services, session_id: str, questionnaire_id: str) -> Q
 def due(svc: Services, session_id: str) -> Due | None:
     """What the engine waits for in ``session_id``, or None."""
     engine = svc.engine_or_none
-    snap = engine.snapshot(session_id) if engine is not None else {}
+    snap = engine.snapshot(session_id).to_wire() if engine is not None else {}
     if not snap.get("open") or snap.get("session_id") != session_id:
         return None
     q = snap.get("questionnaire")
@@ -97,7 +97,7 @@ def intro_for(svc: Services, session_id: str, q: Questionnaire) -> str:
     """The form's intro: the protocol's mid-block wording when the engine asks it in
     the middle of a block (every N trials), else its intro."""
     engine = svc.engine_or_none
-    snap = engine.snapshot(session_id) if engine is not None else {}
+    snap = engine.snapshot(session_id).to_wire() if engine is not None else {}
     waiting = snap.get("questionnaire") if isinstance(snap, dict) else None
     mid = isinstance(waiting, dict) and waiting.get("id") == q.id and waiting.get("mid_block")
     return q.intro_mid_block if mid and q.intro_mid_block else q.intro

@@ -15,7 +15,7 @@ from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from server.api._deps import Clinician, ClinicianWrite, SessionId, Svc
-from server.api._jsonsafe import json_response
+from server.api._strictjson import json_response
 from server.runtime.commands import Command, CommandResult, Role, is_allowed
 from server.runtime.ports import SessionSummary
 from server.storage import (

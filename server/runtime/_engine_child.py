@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from server.runtime._loop import try_realtime
+from server.runtime.payloads import Payload
 
 _log = logging.getLogger(__name__)
 SCENE_TOPIC = "_scene"  # queue items for the observers' 3D view, not the publisher
@@ -40,7 +41,7 @@ class _QueuePublisher:
         self.q = q
         self.errors = 0
 
-    def publish(self, topic: str, payload: dict) -> None:
+    def publish(self, topic: str, payload: Payload) -> None:
         try:
             self.q.put_nowait((topic, payload))
         except Exception:
@@ -73,7 +74,9 @@ def record_restart(engine: Any, info: dict[str, Any]) -> None:
         runner.session.emit("engine_restarted", runner.session.t_sim_s, info)
 
 
-def child_main(conn: Any, q: Any, factory: str, config: Any, data_root: str, kw: dict) -> None:
+def child_main(
+    conn: Any, q: Any, factory: str, config: Any, data_root: str, kw: dict[str, Any]
+) -> None:
     """Entry point of the engine process: build, start, serve calls until "stop"."""
     try:
         # The engine may itself start a process (ProcessTrainer); a daemonic process may

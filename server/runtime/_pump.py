@@ -21,13 +21,22 @@ import logging
 import threading
 import time
 from collections import deque
-
-from server.runtime.ports import Publisher
+from typing import Generic, Protocol, TypeVar
 
 _log = logging.getLogger(__name__)
 
 
-class PublishPump:
+T = TypeVar("T")
+T_contra = TypeVar("T_contra", contravariant=True)
+
+
+class Sink(Protocol[T_contra]):
+    """Where a pump delivers: a ``Publisher`` (payloads) or the scene adapter (poses)."""
+
+    def publish(self, topic: str, payload: T_contra) -> None: ...
+
+
+class PublishPump(Generic[T]):
     """Non-blocking hand-off from the loop to a ``Publisher`` (see module docstring).
 
     ``synchronous=True`` makes ``offer`` call the publisher directly (tests on a fake
@@ -35,13 +44,13 @@ class PublishPump:
     """
 
     def __init__(
-        self, publisher: Publisher, max_queue: int = 10_000, synchronous: bool = False
+        self, publisher: Sink[T], max_queue: int = 10_000, synchronous: bool = False
     ) -> None:
         self._publisher = publisher
         self._sync = synchronous
         self._cond = threading.Condition(threading.Lock())
-        self._latest: dict | None = None
-        self._queue: deque[tuple[str, dict]] = deque()
+        self._latest: T | None = None
+        self._queue: deque[tuple[str, T]] = deque()
         self._max_queue = int(max_queue)
         self._stop = False
         self._thread: threading.Thread | None = None
@@ -51,7 +60,7 @@ class PublishPump:
         self.delivered = 0
         self._last_err_log = -1e9
 
-    def offer(self, topic: str, payload: dict) -> None:
+    def offer(self, topic: str, payload: T) -> None:
         """Hand ``payload`` on ``topic`` to the pump; never blocks on the publisher."""
         if self._sync:
             self._deliver(topic, payload)
@@ -94,12 +103,14 @@ class PublishPump:
                 # Events first: they are ordered and rarer; then the newest frame.
                 if self._queue:
                     topic, payload = self._queue.popleft()
-                else:
-                    topic, payload = "state", self._latest  # type: ignore[assignment]
+                elif self._latest is not None:
+                    topic, payload = "state", self._latest
                     self._latest = None
+                else:
+                    continue
             self._deliver(topic, payload)
 
-    def _deliver(self, topic: str, payload: dict) -> None:
+    def _deliver(self, topic: str, payload: T) -> None:
         try:
             self._publisher.publish(topic, payload)
             self.delivered += 1

@@ -36,8 +36,10 @@ from server.runtime._activity import (
 from server.runtime._allowed import AllowedCommand, BlockFacts, SessionFacts, allowed_commands
 from server.runtime._builders import RunnerDeps, build_activity, for_step
 from server.runtime._intent import IntentControllerLike
+from server.runtime._report import ReportJob, analysis_reporter, poll
 from server.runtime._session import LiveSession
 from server.runtime.commands import ControlKind, StartCommand
+from server.runtime.payloads import session_info
 from server.task import AcquisitionStep, PlanStep, QuestionnaireStep, TrainingStep, TrialsStep
 
 __all__ = ["RunnerDeps", "SessionRunner"]
@@ -69,6 +71,8 @@ class SessionRunner:
         self.controllers: dict[int, IntentControllerLike] = {}
         self.finished = False
         self.report_running = False
+        self.report_job: ReportJob | None = None
+        self._n_results = 0
 
     # ----- state ----------------------------------------------------------------------
 
@@ -120,10 +124,14 @@ class SessionRunner:
                 "start_deg": p.task.start_deg,
             },
             "message": None,
+            # what the clinician may do now (every "session" message carries it, so a
+            # dashboard never shows a button the server would refuse)
+            "allowed_commands": [dict(c) for c in self.allowed_commands()],
         }
         if isinstance(act, Trials):
             out.update(
                 block_kind=act.step.block_kind,
+                block_index=act.step.block_index,
                 instructions=act.instructions,
                 awaiting_ready=act.waiting,
                 awaiting_task_shown=act.awaiting_task_shown,
@@ -203,12 +211,28 @@ class SessionRunner:
             raise CommandRefusedError(f"{self.activity.phase} is running; abort it first")
         activity.start(t_s, self.session)
         self.activity = activity
+        self._n_results = 0
         if isinstance(activity, Trials):
             self.blocks_started.add(activity.step.block_index)
             self.controllers[activity.step.block_index] = activity.controller
         self.session_changed(t_s)
 
+    def start_report(self, t_s: float) -> None:
+        """Start building the session's report (``_report``); refused while one runs."""
+        if self.report_job is not None:
+            raise CommandRefusedError("The report is being built.")
+        reporter = self.deps.reporter or analysis_reporter
+        self.report_job = ReportJob(reporter, self.session.store.folder)
+        self.report_running = True
+        self.session.set_progress("report", {"state": "running", "message": "starting"})
+        self.session.emit("report_start", t_s)
+        self.report_job.start(inline=self.deps.inline_training)
+        self.session_changed(t_s)
+
     def on_tick(self, ctx: TickContext) -> None:
+        if self.report_job is not None and poll(self.report_job, self.session, ctx.t_s):
+            self.report_job, self.report_running = None, False
+            self.session_changed(ctx.t_s)
         act = self.activity
         if act is None:
             return
@@ -216,6 +240,10 @@ class SessionRunner:
         if isinstance(act, Trials):
             for r in act.results:
                 self.trials_done.add((act.step.block_index, r["trial_index"]))
+            if len(act.results) != self._n_results:  # "trial 3 of 4" on every page
+                self._n_results = len(act.results)
+                if not act.done:
+                    self.session_changed(ctx.t_s)
         if act.done:
             self._ended(act, ctx.t_s)
 
@@ -410,4 +438,6 @@ class SessionRunner:
     def session_changed(self, t_s: float) -> None:
         """Publish the "session" payload (after any change of phase, activity or source)."""
         s = self.session
-        s.publish("session", {"session_id": s.session_id, "t_s": t_s, **self.describe()})
+        s.publish(
+            "session", session_info({"session_id": s.session_id, "t_s": t_s, **self.describe()})
+        )

@@ -22,13 +22,31 @@ from server.runtime._activity import BLANK_SCREEN, Screen
 from server.runtime._buffer import RowBuffer
 from server.runtime._faults import FaultLog
 from server.runtime._streams import CUE_COLUMNS
+from server.runtime.payloads import Event, Payload, Progress, make_event, make_progress
 from server.storage import SessionStore, SessionWriter, state_schema
 from server.task import ProtocolPlan
 
 FLUSH_S = 0.04  # hand-off period of buffered samples to the writer [s]
 STATE_NAMES: tuple[str, ...] = state_schema().names
 
-Publish = Callable[[str, dict[str, Any]], None]
+Publish = Callable[[str, Payload], None]
+
+
+def block_result(rows: Any, n_trials: int) -> dict[str, Any]:
+    """SR, TR and NM of a block's finished trials (DESIGN §3.11), with the counts."""
+    rows = list(rows)
+    ok = [r for r in rows if r[0] == "success"]
+    tr = [float(r[1]) for r in ok if r[1] is not None]
+    nm = [int(r[2]) for r in rows if r[2] is not None]
+    return {
+        "trials_done": len(rows),
+        "trials_in_block": n_trials,
+        "successes": len(ok),
+        "timeouts": sum(1 for r in rows if r[0] == "timeout"),
+        "success_rate_percent": 100.0 * len(ok) / len(rows) if rows else None,
+        "time_to_reach_mean_s": sum(tr) / len(tr) if tr else None,
+        "near_misses_mean": sum(nm) / len(nm) if nm else None,
+    }
 
 
 class LiveSession:
@@ -67,9 +85,14 @@ class LiveSession:
         self.models: dict[str, dict[str, Any]] = {}
         self.tau_f_max_nm: dict[str, float] = {}
         self.steps_done: set[int] = set()
-        self.recent_events: deque[dict[str, Any]] = deque(maxlen=100)
-        self.progress: dict[str, dict[str, Any]] = {}
-        self.last_progress: dict[str, Any] | None = None
+        self._last_event_t_s = t_offset_s
+        self.recent_events: deque[Event] = deque(maxlen=100)
+        # what each finished step produced, for the dashboard's results card (snapshot)
+        self.results: dict[str, dict[str, Any]] = {}
+        # finished trials per block: trial index -> (outcome, elapsed_s, near_misses)
+        self.block_trials: dict[int, dict[int, tuple[str, float | None, int | None]]] = {}
+        self.progress: dict[str, Progress] = {}
+        self.last_progress: Progress | None = None
         self.resume_point: Any = None
         self.state_rows = RowBuffer(STATE_NAMES, self._sink("state"), flush_rows=256)
         self.cue_rows = RowBuffer([c.name for c in CUE_COLUMNS], self._sink("cue"), flush_rows=256)
@@ -166,25 +189,48 @@ class LiveSession:
             except Exception as exc:
                 self.faults.record("storage", t_s if t_s is not None else math.nan, str(exc))
         if publish:
-            msg = {
-                "kind": kind,
-                "t_s": t_s,
-                "session_id": self.session_id,
-                "block_index": block_index,
-                "trial_index": trial_index,
-                **body,
-            }
-            self.recent_events.append(msg)
+            # Published in time order: events come from the tick (its deadline), its 1 ms
+            # steps, commands (the last step) and the source's thread (no session time);
+            # a person reads the log top to bottom, so the published t_s never goes
+            # back (the stored event keeps its own time).
+            late = t_s is None or not math.isfinite(t_s) or t_s < self._last_event_t_s
+            t_pub = self._last_event_t_s if late else float(t_s)  # type: ignore[arg-type]
+            self._last_event_t_s = t_pub
+            msg = make_event(
+                kind, t_pub, self.session_id, body, block_index=block_index,
+                trial_index=trial_index,
+            )  # fmt: skip
+            if kind != "fault":  # faults are collapsed by kind (FaultLog.summary)
+                self.recent_events.append(msg)
             self._publish("events", msg)
+
+    def trial_finished(
+        self,
+        block_index: int,
+        trial_index: int,
+        outcome: str,
+        elapsed_s: float | None,
+        near_misses: int | None,
+        *,
+        title: str,
+        n_trials: int,
+    ) -> dict[str, Any]:
+        """Record a finished trial and return the block's results so far: SR (success
+        rate), TR (mean time to reach of the successes, s), NM (mean near misses)."""
+        rows = self.block_trials.setdefault(block_index, {})
+        rows[trial_index] = (outcome, elapsed_s, near_misses)
+        result = block_result(rows.values(), n_trials)
+        self.results[f"block-{block_index}"] = {"title": title, **result}
+        return result
 
     def set_progress(self, kind: str, info: dict[str, Any]) -> None:
         """Publish progress of ``kind`` (calibration, acquisition, training, ...)."""
-        msg = {"kind": kind, "session_id": self.session_id, **info}
+        msg = make_progress(kind, self.session_id, info)
         self.progress[kind] = msg
         self.last_progress = msg
         self._publish("progress", msg)
 
-    def publish(self, topic: str, payload: dict[str, Any]) -> None:
+    def publish(self, topic: str, payload: Payload) -> None:
         self._publish(topic, payload)
 
     def normalize(self, rows_raw: np.ndarray, normalizer: Any = None) -> np.ndarray | None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from time import perf_counter
 from typing import Any
 
@@ -22,25 +23,11 @@ import numpy as np
 from server.runtime._activity import TickContext
 from server.runtime._loop import TickInfo
 from server.runtime._runner import SessionRunner
+from server.runtime.payloads import StateFrame
+
+ScenePose = dict[str, float | None]  # q_f_rad, q_r_rad, tau_ext_nm, target_rad
 
 SLOW_TICK_S = 1e-3  # ticks above this compute time are kept in Ticker.slow_ticks
-
-FRAME_KEYS: tuple[str, ...] = (
-    "q_r_deg", "q_f_deg", "k_nm_rad", "d_nm_s_rad", "tau_f_nm", "tau_ext_nm",
-    "target_deg", "trial_index", "block_index", "dwell_progress", "instruction",
-    "cue_deg",
-)  # fmt: skip
-
-# Fields a participant's page may receive (it must never learn the method: no K, D,
-# activations or method-specific values).
-PARTICIPANT_FRAME_FIELDS: frozenset[str] = frozenset(
-    {
-        "t_s", "seq", "session_id", "phase", "q_f_deg", "target_deg", "trial_index",
-        "trials_in_block", "dwell_progress", "in_target", "instruction", "cue_deg",
-        "cue_urd_deg", "cue_axis", "repetition", "repetitions", "questionnaire",
-        "waiting_for_participant", "task_phase",
-    }
-)  # fmt: skip
 
 
 class Ticker:
@@ -54,8 +41,8 @@ class Ticker:
         max_catchup_ticks: int,
         publish_hz: float,
         scene_hz: float,
-        offer_state: Any,
-        offer_scene: Any | None,
+        offer_state: Callable[[str, StateFrame], None],
+        offer_scene: Callable[[str, ScenePose], None] | None,
     ) -> None:
         self.step_s = step_s
         self.steps_per_tick = steps_per_tick
@@ -67,8 +54,8 @@ class Ticker:
         self._next_frame_s = -math.inf
         self._next_scene_s = -math.inf
         self.seq = 0
-        self.last_frame: dict[str, Any] | None = None
-        self._offsets = {}  # n_steps -> (n,) step offsets, cached
+        self.last_frame: StateFrame | None = None
+        self._offsets: dict[int, np.ndarray] = {}  # n_steps -> (n,) step offsets, cached
         # (t_s, front end s, activity s, flush+publish s, phase, steps) of ticks > 1 ms
         self.slow_ticks: deque[tuple[float, float, float, float, str, int]] = deque(maxlen=64)
 
@@ -154,11 +141,10 @@ class Ticker:
         else:
             s.emit("source_recovered", t, {"source": s.source_kind})
 
-    def frame(self, runner: SessionRunner, t: float) -> dict[str, Any]:
+    def frame(self, runner: SessionRunner, t: float) -> StateFrame:
         s = runner.session
         fe = s.frontend
-        frame: dict[str, Any] = dict.fromkeys(FRAME_KEYS)
-        frame.update(
+        frame: dict[str, Any] = dict(
             t_s=t,
             seq=self.seq,
             session_id=s.session_id,
@@ -175,8 +161,8 @@ class Ticker:
             target_visible=False,
             paused=runner.activity is not None and runner.activity.paused,
         )
-        frame.update(runner.frame(t))
-        return frame
+        frame.update(runner.frame(t))  # the activity's fields (names checked by StateFrame)
+        return StateFrame(**frame)
 
     def _publish_frame(self, runner: SessionRunner, t: float) -> None:
         self.seq += 1
@@ -186,15 +172,15 @@ class Ticker:
 
     def _scene(self, runner: SessionRunner) -> None:
         f = self.last_frame
-        if f is None or f.get("q_f_deg") is None:
+        if f is None or f.q_f_deg is None or self._offer_scene is None:
             return
-        target = f.get("target_deg")
+        target = f.target_deg
         self._offer_scene(
             "scene",
             {
-                "q_f_rad": math.radians(f["q_f_deg"]),
-                "q_r_rad": math.radians(f["q_r_deg"]),
-                "tau_ext_nm": f.get("tau_ext_nm") or 0.0,
+                "q_f_rad": math.radians(f.q_f_deg),
+                "q_r_rad": math.radians(f.q_r_deg or 0.0),
+                "tau_ext_nm": f.tau_ext_nm or 0.0,
                 "target_rad": None if target is None else math.radians(target),
             },
         )

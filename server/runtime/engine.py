@@ -22,6 +22,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, assert_never
 
+import msgspec
 from pydantic import JsonValue
 
 from server.acquisition.keyboard import VirtualEmgInput
@@ -46,6 +47,7 @@ from server.runtime._intent import ControllerFactory, default_controller_factory
 from server.runtime._lifecycle import close_session, create_session, open_session
 from server.runtime._loop import LoopRunner, TickInfo
 from server.runtime._pump import PublishPump
+from server.runtime._report import Reporter
 from server.runtime._runner import RunnerDeps, SessionRunner
 from server.runtime._select import (
     ScenePublisher,
@@ -81,8 +83,8 @@ from server.runtime.commands import (
     Train,
     is_allowed,
 )
+from server.runtime.payloads import Payload, Snapshot, StaffMessage, make_event, session_info
 from server.runtime.ports import (
-    JsonObject,
     Publisher,
     Scene,
     SessionSummary,
@@ -115,6 +117,7 @@ class Engine:
         trainer: Trainer | None = None,
         dataset_builder: Any = None,
         source_factory: SourceFactory | None = None,
+        reporter: Reporter | None = None,
     ) -> None:
         self.config = EngineConfig.from_settings(config)
         self.data_root = data_root if isinstance(data_root, DataRoot) else DataRoot(data_root)
@@ -122,7 +125,9 @@ class Engine:
         self._lock = threading.RLock()
         self._command_lock = threading.Lock()
         cfg = self.config
-        self.pump = PublishPump(publisher, synchronous=cfg.synchronous_publish)
+        self.pump: PublishPump[Payload] = PublishPump(
+            publisher, synchronous=cfg.synchronous_publish
+        )
         self.scene_pump = (
             None
             if scene is None
@@ -136,6 +141,7 @@ class Engine:
             trainer=trainer,
             dataset_builder=dataset_builder or session_dataset,
             inline_training=cfg.inline_training,
+            reporter=reporter,
         )
         self._sources = SourceContext(
             factory=source_factory or make_source,
@@ -158,7 +164,7 @@ class Engine:
         self.gc = GcMonitor()
         # Tick p99 and missed deadlines of the last minute, published once a second.
         self.health = HealthWindow(self.loop)
-        self._health_reporter = HealthReporter(self.health, self.clock.now, self.pump.offer)
+        self._health_reporter = HealthReporter(self.health, self.clock.now, self._offer_health)
 
     # ----- life cycle -------------------------------------------------------------------
 
@@ -220,14 +226,17 @@ class Engine:
 
     def _report_fault(self, event: dict[str, Any]) -> None:
         runner = self.runner
-        if runner is None:
-            self.pump.offer("events", event)
-            return
         body = {k: v for k, v in event.items() if k not in ("kind", "t_s")}
+        if runner is None:
+            self.pump.offer("events", make_event("fault", event["t_s"], None, body))
+            return
         runner.session.emit("fault", event["t_s"], body)
 
-    def _publish(self, topic: str, payload: dict[str, Any]) -> None:
+    def _publish(self, topic: str, payload: Payload) -> None:
         self.pump.offer(topic, payload)
+
+    def _offer_health(self, topic: str, payload: dict[str, Any]) -> None:
+        self.pump.offer(topic, StaffMessage(detail=payload))
 
     # ----- commands ---------------------------------------------------------------------
 
@@ -320,7 +329,12 @@ class Engine:
                     runner.abort_and_repeat(self._now())
                 return self._ok("trial aborted; it runs again")
             case Report():
-                raise CommandRefusedError("unknown command report")  # not wired yet
+                with self._lock:  # the analysis reads the store: every sample queued so far
+                    runner.session.flush_rows()
+                runner.session.writer.flush()
+                with self._lock:
+                    runner.start_report(self._now())
+                return self._ok("report started")
             case _:
                 assert_never(cmd)
 
@@ -455,41 +469,44 @@ class Engine:
         except CommandRefusedError as exc:
             return CommandResult(ok=False, message=str(exc))
 
-    def snapshot(self, session_id: str | None = None) -> JsonObject:
-        """Full state for a (re)connecting client (JSON-ready)."""
+    def snapshot(self, session_id: str | None = None) -> Snapshot:
+        """Full state for a (re)connecting client."""
         with self._lock:
             runner = self.runner
             loop = self.loop.stats().as_dict()
             if runner is None or (
                 session_id is not None and runner.session.session_id != session_id
             ):
-                return {
-                    "open": False, "session_id": session_id, "phase": "idle", "loop": loop,
-                    "health": self.health.latest,
-                    "allowed_commands": allowed_commands(SessionFacts(open=False)),
-                }  # fmt: skip
+                return Snapshot(
+                    open=False, session_id=session_id, phase="idle", loop=loop,
+                    health=self.health.latest,
+                    allowed_commands=[dict(c) for c in allowed_commands(SessionFacts(open=False))],
+                )  # fmt: skip
             s = runner.session
             rp = s.resume_point
-            return {
-                "open": True,
-                "session_id": s.session_id,
-                "session": {**s.describe(), **runner.describe()},
-                **runner.describe(),
-                "allowed_commands": runner.allowed_commands(),
-                "progress": s.last_progress,
-                "progress_by_kind": dict(s.progress),
-                "state": self.ticker.last_frame,
-                "recent_events": list(s.recent_events),
-                "faults": self.faults.counts(),
-                "loop": loop,
-                "health": self.health.latest,
-                "publish": self.pump.counters(),
-                "samples_written": dict(s.samples_written),
-                "resume_point": None if rp is None else {
+            described = runner.describe()
+            info = session_info({"session_id": s.session_id, **described})
+            last = s.last_progress
+            return Snapshot(
+                **msgspec.structs.asdict(info),
+                open=True,
+                session={**s.describe(), **described},
+                progress=None if last is None else last.to_wire(),
+                progress_by_kind={k: v.to_wire() for k, v in s.progress.items()},
+                state=self.ticker.last_frame,
+                recent_events=[e.to_wire() for e in s.recent_events],
+                faults=self.faults.counts(),
+                fault_summary=self.faults.summary(),
+                results={k: dict(v) for k, v in s.results.items()},
+                loop=loop,
+                health=self.health.latest,
+                publish=dict(self.pump.counters()),
+                samples_written=dict(s.samples_written),
+                resume_point=None if rp is None else {
                     "block_index": rp.block_index, "trial_index": rp.trial_index,
                     "clean_shutdown": rp.clean_shutdown,
                 },
-            }  # fmt: skip
+            )  # fmt: skip
 
     def sessions(self) -> list[SessionSummary]:
         """Every session under the data root, the open one marked with its phase."""

@@ -3,22 +3,23 @@
 The engine never imports the web layer, the trainer or the 3D view; it talks to
 them through these small protocols, so each can be replaced by a test double.
 
-Topics published (payloads are JSON-ready dicts, SI units except where a name
-says ``_deg``):
+Topics published (typed payloads of ``server.runtime.payloads``, each field marked
+participant-visible or staff-only; SI units except where a name says ``_deg``):
 
-- ``"state"``: the live frame, at most 60 Hz: ``t_s, seq, session_id, phase,
-  q_r_deg, q_f_deg, k_nm_rad, d_nm_s_rad, tau_f_nm, tau_ext_nm, activations
-  (list), emg_rms (list, one per channel), target_deg (or None), trial_index
-  (or None), dwell_progress (0..1), emg_t_s`` (timestamp of the newest EMG
-  sample reflected in the frame, for latency measurement).
-- ``"events"``: task events, trial results, faults, source connection events:
-  ``{kind, t_s, session_id, ...}``.
-- ``"progress"``: calibration, "repetition X of Y", training progress:
-  ``{kind, session_id, ...}`` (e.g. ``{"kind": "training", "method": "M",
-  "evaluations": 120, "best_cost": 0.03, "eta_s": 12.0}``).
-- ``"session"``: session state changes: ``{session_id, phase, step_index, ...}``.
-- ``"health"``: the engine's health once a second (``server.runtime._health``: tick
-  p99 and missed deadlines of the last minute, scheduling, level); clinician only.
+- ``"state"``: ``StateFrame``, the live frame, at most 60 Hz (cursor, target, cue,
+  the controller's q_r, K, D, torques, activations, EMG RMS, ``emg_t_s`` the newest
+  EMG sample reflected in the frame, for latency measurement).
+- ``"events"``: ``Event`` (task events, trial results, faults, source connection
+  events): ``kind, t_s, session_id, block_index, trial_index`` + ``detail``; which
+  kinds reach the participant is ``payloads.EVENT_KINDS``.
+- ``"progress"``: ``AcquisitionProgress``, ``CalibrationProgress`` or ``StaffProgress``
+  (training, signal check ...).
+- ``"session"``: ``SessionInfo``, session state changes (phase, activity, plan).
+- ``"health"``: ``StaffMessage``, the engine's health once a second
+  (``server.runtime._health``); clinician only.
+
+``EngineAPI`` (below) is the engine's own API, implemented by ``Engine``,
+``EngineProcess`` and the test doubles; mypy checks that they conform.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict
+
+from server.runtime.payloads import Payload, Snapshot
 
 if TYPE_CHECKING:  # only for annotations: the engine modules import this one
     from server.acquisition.keyboard import VirtualEmgInput
@@ -43,16 +46,17 @@ class Publisher(Protocol):
     ``publish`` must be thread-safe and must never block: the loop thread calls
     it. The engine additionally decouples every call through a latest-value slot
     (see ``server.runtime._pump.PublishPump``), so a slow implementation delays only
-    itself, never the loop.
+    itself, never the loop. Payloads are typed (``server.runtime.payloads``): who may
+    see each field is part of the type.
     """
 
-    def publish(self, topic: str, payload: dict) -> None: ...
+    def publish(self, topic: str, payload: Payload) -> None: ...
 
 
 class NullPublisher:
     """A publisher that drops everything (CLI runs, tests)."""
 
-    def publish(self, topic: str, payload: dict) -> None:
+    def publish(self, topic: str, payload: Payload) -> None:
         return None
 
 
@@ -77,13 +81,13 @@ class Trainer(Protocol):
     "eta_s": float}`` and may be called from any thread.
     """
 
-    def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict: ...
+    def train(self, method: str, dataset: Any, progress_cb: ProgressCallback) -> dict[str, Any]: ...
 
 
 # ----- the engine's API (implemented by Engine, EngineProcess and the tests' doubles) -----
 
 JsonObject = dict[str, Any]
-"""A JSON-ready mapping (snapshots until they are typed payloads)."""
+"""A JSON-ready mapping."""
 
 StatsReport = Mapping[str, object]
 """Diagnostics for the dashboard and benchmarks (loop timing, counters; JSON-ready)."""
@@ -122,7 +126,7 @@ class EngineAPI(Protocol):
         """Apply one command if ``role`` may send it; never raises (refusals are results)."""
         ...
 
-    def snapshot(self, session_id: str | None = None) -> JsonObject:
+    def snapshot(self, session_id: str | None = None) -> Snapshot:
         """The full state for a (re)connecting client (``session_id``: only if it is open)."""
         ...
 

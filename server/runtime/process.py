@@ -32,12 +32,15 @@ from multiprocessing.connection import wait as wait_for_objects
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._activity import QuestionnaireClosedError
 from server.runtime._config import EngineConfig
 from server.runtime._engine_child import SCENE_TOPIC, child_main, default_engine
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
-from server.runtime.ports import JsonObject, Publisher, Scene, SessionSummary, StatsReport
+from server.runtime.payloads import Payload, Snapshot, StaffMessage, make_event
+from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport
 from server.storage import Answer, DataRoot, DuplicateAnswerError
 
 _log = logging.getLogger(__name__)
@@ -193,8 +196,9 @@ class EngineProcess:
                 if self.scene is not None:
                     self.scene.update(**payload)
             else:
-                if topic == "health":
-                    payload = {**payload, **self._process_facts()}
+                if topic == "health" and isinstance(payload, StaffMessage):
+                    facts = {**payload.detail, **self._process_facts()}
+                    payload = msgspec.structs.replace(payload, detail=facts)
                 self.publisher.publish(topic, payload)
             self.relayed += 1
         except Exception:
@@ -228,17 +232,21 @@ class EngineProcess:
             "session_id": self.open_session_id,
         }
         _log.error("%s; stored data are kept, restart the engine from the dashboard", how)
-        fault = {
-            "kind": "fault",
-            "fault": "engine",
-            "t_s": None,
-            "session_id": self.open_session_id,
-            "message": f"{self.death['message']}: the live loop stopped; stored data are"
-            " kept; restart the engine to reopen the session",
-            "count": self.deaths,
-            "since_last": 1,
-        }
-        for topic, payload in (("events", fault), ("health", self.down_health())):
+        fault = make_event(
+            "fault",
+            None,
+            self.open_session_id,
+            {
+                "fault": "engine",
+                "message": f"{self.death['message']}: the live loop stopped; stored data are"
+                " kept; restart the engine to reopen the session",
+                "count": self.deaths,
+                "since_last": 1,
+            },
+        )
+        health = StaffMessage(detail=self.down_health())
+        payloads: tuple[tuple[str, Payload], ...] = (("events", fault), ("health", health))
+        for topic, payload in payloads:
             try:
                 self.publisher.publish(topic, payload)
             except Exception:
@@ -344,25 +352,21 @@ class EngineProcess:
             self.open_session_id = sid
         return result
 
-    def snapshot(self, session_id: str | None = None) -> JsonObject:
+    def snapshot(self, session_id: str | None = None) -> Snapshot:
         """The engine's snapshot; while the process is down, an idle one whose
         ``health`` says so (the dashboard keeps working and offers the restart)."""
+        down = Snapshot(open=False, session_id=session_id, phase="idle", health=self.down_health())
         if not self.running:
-            return {
-                "open": False, "session_id": session_id, "phase": "idle", "loop": {},
-                "health": self.down_health(),
-            }  # fmt: skip
+            return down
         try:
             snap = self._call("snapshot", session_id)
         except EngineProcessError:  # died during the call: the watcher reports it
-            return {
-                "open": False, "session_id": session_id, "phase": "idle", "loop": {},
-                "health": self.down_health(),
-            }  # fmt: skip
-        if isinstance(snap.get("health"), dict):
-            snap["health"] = {**snap["health"], **self._process_facts()}
-        out: JsonObject = snap
-        return out
+            return down
+        if not isinstance(snap, Snapshot):
+            raise EngineProcessError(f"snapshot: got {type(snap).__name__}")
+        if isinstance(snap.health, dict):
+            snap = msgspec.structs.replace(snap, health={**snap.health, **self._process_facts()})
+        return snap
 
     def sessions(self) -> list[SessionSummary]:
         """Every session under the data root; read here while the process is down."""

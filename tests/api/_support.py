@@ -17,6 +17,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import msgspec
 import numpy as np
 import uvicorn
 
@@ -25,7 +26,8 @@ from server.api import Settings
 from server.intent import StepSignals  # the real type: the double cannot drift from it
 from server.protocol import load_protocol
 from server.runtime.commands import Command, CommandResult, Role, is_allowed
-from server.runtime.ports import JsonObject, ProgressCallback, SessionSummary, StatsReport
+from server.runtime.payloads import Snapshot, StaffMessage
+from server.runtime.ports import ProgressCallback, SessionSummary, StatsReport
 from server.storage import Answer, DataRoot
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "api"
@@ -80,10 +82,11 @@ class FakeEngine:
     def stop(self) -> None:
         self.stopped = True
 
-    def snapshot(self, session_id: str | None = None) -> JsonObject:
+    def snapshot(self, session_id: str | None = None) -> Snapshot:
+        """``self.snap`` as the typed snapshot (a key no field classifies is an error)."""
         if session_id is not None and self.snap.get("session_id") != session_id:
-            return {"open": False, "session_id": session_id, "phase": "idle"}
-        return dict(self.snap)
+            return Snapshot(open=False, session_id=session_id, phase="idle")
+        return msgspec.convert(self.snap, Snapshot)
 
     def handle(self, command: Command, role: Role | str) -> CommandResult:
         if not is_allowed(role, command.type):
@@ -127,6 +130,13 @@ class FakeEngine:
         self.answered.append((session_id, q, occasion))
         self.snap["questionnaire"] = None
         return CommandResult(ok=True, message="questionnaire recorded")
+
+
+def msg(fields: dict[str, object]) -> StaffMessage:
+    """A typed payload whose wire form is ``fields`` (plus ``session_id``)."""
+    sid = fields.get("session_id")
+    rest = {k: v for k, v in fields.items() if k != "session_id"}
+    return StaffMessage(session_id=sid if isinstance(sid, str) else None, detail=rest)
 
 
 def fake_engine_factory(holder: dict[str, Any]) -> Callable[..., FakeEngine]:

@@ -15,6 +15,8 @@ import pytest
 from server.api import Channel, Hub
 from server.api._views import full_view
 
+from ._support import msg
+
 
 class Recorder:
     """An async send that records frames; ``gate`` cleared = a client that stopped reading."""
@@ -57,10 +59,10 @@ def test_sequence_numbers_per_topic() -> None:
         ch = _channel(rec)
         tasks = await _run_with(hub, ch)
         for i in range(3):
-            hub.publish("events", {"kind": "e", "i": i})
-        hub.publish("progress", {"kind": "p"})
+            hub.publish("events", msg({"kind": "e", "i": i}))
+        hub.publish("progress", msg({"kind": "p"}))
         await _settle()
-        hub.publish("events", {"kind": "e", "i": 3})
+        hub.publish("events", msg({"kind": "e", "i": 3}))
         await _settle()
         await _stop(tasks, ch)
         return rec.frames
@@ -78,7 +80,7 @@ def test_state_is_a_latest_value_slot() -> None:
         tasks = await _run_with(hub, ch)
         rec.gate.clear()  # the client stops reading
         for i in range(100):
-            hub.publish("state", {"i": i})
+            hub.publish("state", msg({"i": i}))
             await _settle(1)
         rec.gate.set()
         await _settle(10)
@@ -100,7 +102,7 @@ def test_events_drop_oldest_and_report_the_count() -> None:
         tasks = await _run_with(hub, ch)
         rec.gate.clear()
         for i in range(50):
-            hub.publish("events", {"i": i})
+            hub.publish("events", msg({"i": i}))
         await _settle()
         rec.gate.set()
         await _settle(40)
@@ -125,8 +127,8 @@ def test_slow_channel_does_not_delay_another() -> None:
         tasks = await _run_with(hub, ch_slow, ch_fast)
         slow.gate.clear()  # stuck forever
         for i in range(200):
-            hub.publish("events", {"i": i})
-            hub.publish("state", {"i": i})
+            hub.publish("events", msg({"i": i}))
+            hub.publish("state", msg({"i": i}))
             await _settle(2)
         await _stop(tasks[1:], ch_fast)
         tasks[0].cancel()
@@ -148,8 +150,8 @@ def test_publish_from_threads_never_blocks_and_is_bounded() -> None:
 
         def worker(k: int) -> None:
             for i in range(2000):
-                hub.publish("events", {"k": k, "i": i})
-                hub.publish("state", {"k": k, "i": i})
+                hub.publish("events", msg({"k": k, "i": i}))
+                hub.publish("state", msg({"k": k, "i": i}))
 
         threads = [threading.Thread(target=worker, args=(k,)) for k in range(4)]
         for t in threads:
@@ -173,7 +175,7 @@ def test_publish_from_threads_never_blocks_and_is_bounded() -> None:
 
 def test_unknown_topic_and_non_dict_are_dropped() -> None:
     hub = Hub()
-    hub.publish("secrets", {"x": 1})
+    hub.publish("secrets", msg({"x": 1}))
     hub.publish("state", ["not", "a", "dict"])  # type: ignore[arg-type]
     assert hub.unknown_topics == 2 and hub.published == 0
 
@@ -183,13 +185,13 @@ def test_non_finite_values_become_null() -> None:
         hub, rec = Hub(), Recorder()
         ch = _channel(rec)
         tasks = await _run_with(hub, ch)
-        hub.publish("state", {"q": float("nan"), "k": float("inf"), "ok": 1.5})
+        hub.publish("state", msg({"q": float("nan"), "k": float("inf"), "ok": 1.5}))
         await _settle()
         await _stop(tasks, ch)
         return rec.frames
 
     (frame,) = asyncio.run(main())
-    assert frame["data"] == {"q": None, "k": None, "ok": 1.5}
+    assert frame["data"] == {"session_id": None, "q": None, "k": None, "ok": 1.5}
 
 
 @pytest.mark.parametrize("code", [4003, 4000])

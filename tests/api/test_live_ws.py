@@ -19,6 +19,7 @@ from fastapi.testclient import TestClient
 from server.api import create_app
 
 from ._support import fake_engine_factory, make_session, make_settings, serve, wait_until
+from ._support import msg as staff
 
 
 @pytest.fixture
@@ -87,9 +88,9 @@ def test_stuck_client_does_not_delay_a_reading_client(live) -> None:
             for i in range(400):
                 assert wait_until(lambda i=i: got[0] >= i - 8, timeout_s=10.0)
                 lag[0] = max(lag[0], i - got[0])
-                svc.hub.publish("events", {"kind": "bulk", "i": i, "pad": pad})
-                svc.hub.publish("state", {"i": i, "pad": pad})
-            svc.hub.publish("events", {"kind": "marker"})
+                svc.hub.publish("events", staff({"kind": "bulk", "i": i, "pad": pad}))
+                svc.hub.publish("state", staff({"i": i, "pad": pad}))
+            svc.hub.publish("events", staff({"kind": "marker"}))
 
         thread = threading.Thread(target=producer)
         thread.start()

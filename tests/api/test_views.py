@@ -1,8 +1,13 @@
-"""What a participant may see: its own session only, reduced payloads, never the method."""
+"""What a participant may see: its own session only, reduced payloads, never the method.
+
+The views take the runtime's typed payloads (``server.runtime.payloads``); what the
+participant receives follows each field's marking (tests/runtime/test_payloads.py)."""
 
 from __future__ import annotations
 
 import json
+
+import msgspec
 
 from server.api._views import (
     full_view,
@@ -10,9 +15,10 @@ from server.api._views import (
     participant_view,
     scoped_snapshot,
 )
+from server.runtime.payloads import Snapshot, StateFrame, make_event, make_progress, session_info
 
-# A frame as the runtime publishes it on "state" (keys of server.runtime's FRAME_KEYS).
-FRAME = {
+# A frame as the runtime publishes it on "state".
+FRAME_FIELDS = {
     "t_s": 12.5,
     "seq": 40,
     "session_id": "S1",
@@ -35,9 +41,9 @@ FRAME = {
     "instruction": None,
     "cue_deg": None,
     "waiting_for_participant": False,
-    "method": "M",
 }
-SESSION = {
+FRAME = StateFrame(**FRAME_FIELDS)
+SESSION_FIELDS = {
     "session_id": "S1",
     "t_s": 1.0,
     "phase": "questionnaire",
@@ -53,8 +59,12 @@ SESSION = {
     "plan": [{"kind": "trials", "block_name": "M free space", "method": "M"}],
     "next_step": {"kind": "trials", "block_name": "B free space", "method": "B"},
     "questionnaire": {"id": "paper", "block_index": 1, "occasion": 0, "after_trial": 40},
-    "screen": {"px_per_deg": 10.0, "targets_deg": [-20, 20], "secret": 1},
-}
+    "screen": {
+        "px_per_deg": 10.0, "px_per_dp": 1.0, "cursor_radius_dp": 8.0, "target_radius_dp": 6.0,
+        "axis_limit_deg": 80.0, "targets_deg": [-20, 20],
+    },
+}  # fmt: skip
+SESSION = session_info(SESSION_FIELDS)
 FORBIDDEN = (
     "method",
     "M free space",
@@ -85,39 +95,39 @@ def test_participant_frame_has_cursor_target_only() -> None:
 def test_participant_session_message_hides_block_names_and_plan() -> None:
     out = participant_view("S1")("session", SESSION)
     assert out is not None
-    assert out["questionnaire"] == {
-        "id": "paper",
-        "block_index": 1,
-        "occasion": 0,
-        "after_trial": 40,
-    }
-    assert "secret" not in out["screen"]
+    q = out["questionnaire"]
+    assert (q["id"], q["block_index"], q["occasion"], q["after_trial"]) == ("paper", 1, 0, 40)
+    assert out["screen"]["targets_deg"] == [-20, 20]
     for word in FORBIDDEN:
         assert word not in _text(out), word
 
 
 def test_participant_sees_no_other_session_and_no_field_events() -> None:
     view = participant_view("S1")
-    assert view("state", {**FRAME, "session_id": "S2"}) is None
-    assert view("events", {"kind": "field_on", "session_id": "S1"}) is None
-    assert view("events", {"kind": "training_done", "session_id": "S1", "method": "M"}) is None
-    ok = view("events", {"kind": "success", "session_id": "S1", "trial_index": 2, "x": 1})
-    assert ok == {"kind": "success", "session_id": "S1", "trial_index": 2}
-    assert view("progress", {"kind": "training", "session_id": "S1", "method": "B"}) is None
+    assert view("state", msgspec.structs.replace(FRAME, session_id="S2")) is None
+    assert view("events", make_event("field_on", 1.0, "S1", {})) is None
+    assert view("events", make_event("training_done", 1.0, "S1", {"method": "M"})) is None
+    ok = view("events", make_event("success", 1.0, "S1", {"x": 1}, trial_index=2))
+    assert ok is not None and ok["kind"] == "success" and ok["trial_index"] == 2
+    assert "x" not in ok
+    assert view("progress", make_progress("training", "S1", {"method": "B"})) is None
 
 
 def test_participant_snapshot() -> None:
-    snap = {"open": True, "session_id": "S1", **SESSION, "state": FRAME, "faults": {"x": 1}}
+    fields = msgspec.structs.asdict(SESSION)
+    snap = Snapshot(**fields, open=True, state=FRAME, faults={"x": 1})
     out = participant_snapshot(snap, "S1")
     assert out["open"] and out["state"]["q_f_deg"] == 10.0 and "faults" not in out
     for word in FORBIDDEN:
         assert word not in _text(out), word
-    other = participant_snapshot({**snap, "session_id": "S2"}, "S1")
+    other = participant_snapshot(msgspec.structs.replace(snap, session_id="S2"), "S1")
     assert other["open"] is False and other["state"] is None
 
 
 def test_full_and_scoped_views() -> None:
-    assert full_view(None)("state", FRAME) is FRAME
+    assert full_view(None)("state", FRAME) == FRAME.to_wire()
+    assert full_view(None)("state", FRAME)["k_nm_rad"] == 42.0  # staff see the controller
     assert full_view("S2")("state", FRAME) is None
-    assert scoped_snapshot({"open": True, "session_id": "S1"}, "S2")["open"] is False
-    assert scoped_snapshot({"open": True, "session_id": "S1"}, None)["session_id"] == "S1"
+    snap = Snapshot(open=True, session_id="S1")
+    assert scoped_snapshot(snap, "S2")["open"] is False
+    assert scoped_snapshot(snap, None)["session_id"] == "S1"

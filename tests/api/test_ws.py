@@ -7,6 +7,8 @@ import json
 import pytest
 from starlette.websockets import WebSocketDisconnect
 
+from server.runtime.payloads import StateFrame, make_event
+
 from .conftest import ORIGIN, Env
 
 
@@ -36,8 +38,8 @@ def test_published_items_follow_the_snapshot_with_seq(env: Env) -> None:
     env.login()
     with env.client.websocket_connect("/ws/clinician", headers=ORIGIN) as ws:
         snap = ws.receive_json()
-        env.svc.hub.publish("events", {"kind": "x", "session_id": "S1"})
-        env.svc.hub.publish("events", {"kind": "y", "session_id": "S1"})
+        env.svc.hub.publish("events", make_event("x", None, "S1", {}))
+        env.svc.hub.publish("events", make_event("y", None, "S1", {}))
         a = _until(ws, lambda m: m["type"] == "events")
         b = _until(ws, lambda m: m["type"] == "events")
     assert (a["data"]["kind"], b["data"]["kind"]) == ("x", "y")
@@ -136,7 +138,7 @@ def test_client_that_answers_pings_stays(make_env) -> None:
         for _ in range(40):  # 40 pings = 0.8 s, well past the timeout
             ping = _until(ws, lambda m: m["type"] == "ping")
             ws.send_json({"type": "pong", "id": ping["id"]})
-        env.svc.hub.publish("events", {"kind": "still here"})
+        env.svc.hub.publish("events", make_event("still here", None, None, {}))
         assert _until(ws, lambda m: m["type"] == "events")["data"]["kind"] == "still here"
 
 
@@ -160,11 +162,13 @@ def test_participant_receives_only_its_session(env: Env) -> None:
     p = env.participant_link("S1")
     with env.client.websocket_connect(f"/ws/participant/{p.token}", headers=ORIGIN) as ws:
         ws.receive_json()
-        env.svc.hub.publish("state", {"session_id": "S2", "q_f_deg": 99.0})
-        env.svc.hub.publish("events", {"kind": "success", "session_id": "S2"})
-        env.svc.hub.publish("events", {"kind": "success", "session_id": "S1", "method": "M"})
+        frame = StateFrame(t_s=1.0, seq=1, session_id="S2", phase="block", q_f_deg=99.0)
+        env.svc.hub.publish("state", frame)
+        env.svc.hub.publish("events", make_event("success", 1.0, "S2", {}))
+        env.svc.hub.publish("events", make_event("success", 1.0, "S1", {"method": "M"}))
         msg = _until(ws, lambda m: m["type"] in ("events", "state"))
-    assert msg["type"] == "events" and msg["data"] == {"kind": "success", "session_id": "S1"}
+    assert msg["type"] == "events" and msg["data"]["kind"] == "success"
+    assert msg["data"]["session_id"] == "S1" and "method" not in msg["data"]
 
 
 @pytest.mark.timeout(30)
@@ -193,7 +197,12 @@ def test_the_participant_page_acknowledges_the_task_for_its_own_session(env: Env
         result = _until(ws, lambda m: m["type"] == "result" and m.get("id") == "a1")
     assert result["ok"] is True
     ((cmd, role),) = env.engine.handled
-    assert (cmd.type, cmd.trial_index, cmd.session_id, role) == ("task_shown", 2, "S1", "participant")
+    assert (cmd.type, cmd.trial_index, cmd.session_id, role) == (
+        "task_shown",
+        2,
+        "S1",
+        "participant",
+    )
     o = env.observer_link("S1")
     with env.client.websocket_connect(f"/ws/observer/{o.token}", headers=ORIGIN) as ws:
         ws.receive_json()

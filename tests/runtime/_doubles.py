@@ -24,6 +24,7 @@ from server.acquisition import (
 )
 from server.intent import StepSignals  # the real type, so the double cannot drift from it
 from server.runtime import Role, parse_command
+from server.runtime.payloads import Payload
 from server.runtime.ports import ProgressCallback
 
 
@@ -89,16 +90,22 @@ class FakeTrainer:
 
 
 class Recorder:
-    """A Publisher that keeps everything (use with synchronous publishing)."""
+    """A Publisher that keeps everything (use with synchronous publishing).
+
+    Items are kept in their wire form (``Payload.to_wire``: what a clinician receives),
+    so tests read them as dicts."""
 
     def __init__(self) -> None:
         self.items: list[tuple[str, dict[str, Any]]] = []
+        self.payloads: list[tuple[str, Payload]] = []  # as published (typed)
         self.last_state: dict[str, Any] | None = None
 
-    def publish(self, topic: str, payload: dict[str, Any]) -> None:
-        self.items.append((topic, payload))
+    def publish(self, topic: str, payload: Payload) -> None:
+        wire = payload.to_wire()
+        self.items.append((topic, wire))
+        self.payloads.append((topic, payload))
         if topic == "state":
-            self.last_state = payload
+            self.last_state = wire
 
     def of(self, topic: str, kind: str | None = None) -> list[dict[str, Any]]:
         return [p for t, p in self.items if t == topic and (kind is None or p.get("kind") == kind)]

@@ -42,6 +42,9 @@ EXAMPLES: dict[str, dict[str, Any]] = {
     "ready": {},
     "decline_questionnaire": {"questionnaire_id": "paper", "occasion": 0},
     "skip_questionnaire": {"reason": "participant tired"},
+    "abort_and_repeat": {"confirm": True},
+    "report": {},
+    "task_shown": {"trial": 0},
 }
 
 
@@ -59,7 +62,7 @@ def test_role_matrix(rig, role: Role, kind: str) -> None:
 
 def test_role_table() -> None:
     assert ALLOWED_COMMANDS[Role.OBSERVER] == frozenset()
-    participant = frozenset({"ready", "decline_questionnaire"})
+    participant = frozenset({"ready", "decline_questionnaire", "task_shown"})
     assert ALLOWED_COMMANDS[Role.PARTICIPANT] == participant
     assert ALLOWED_COMMANDS[Role.CLINICIAN] == frozenset(COMMAND_TYPES) - participant
     assert set(EXAMPLES) == set(COMMAND_TYPES)
@@ -143,7 +146,7 @@ def test_sessions_and_snapshot(rig) -> None:
     rig.cmd(type="select_source", kind="virtual", settings={})
     rig.run(0.5)
     (entry,) = rig.engine.sessions()
-    assert entry["session_id"] == sid and entry["open"] and entry["phase"] == "ready"
+    assert entry.session_id == sid and entry.open and entry.phase == "ready"
     snap = rig.engine.snapshot(sid)
     assert snap["session"]["session_id"] == sid
     assert snap["phase"] == "ready"

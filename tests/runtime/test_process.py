@@ -11,6 +11,7 @@ from typing import Any
 
 import pytest
 
+from server.api import Hub
 from server.runtime import EngineProcess, Role, parse_command
 from server.storage import Answer, DataRoot, DuplicateAnswerError
 from tests.runtime.conftest import PROTOCOLS
@@ -59,7 +60,7 @@ def test_engine_process_round_trip(tmp_path: Path) -> None:
         assert ep.store_answers(sid, answers) == 2
         with pytest.raises(DuplicateAnswerError):
             ep.store_answers(sid, answers)
-        assert [s["session_id"] for s in ep.sessions()] == [sid]
+        assert [s.session_id for s in ep.sessions()] == [sid]
         assert ep.stats()["loop"]["ticks"] > 0
     finally:
         ep.stop()
@@ -76,10 +77,12 @@ class _Watch:
     def __init__(self) -> None:
         self.cond = threading.Condition()
         self.frames = 0
-        self.events: list[dict] = []
-        self.health: list[dict] = []
+        self.events: list[Any] = []
+        self.health: list[Any] = []
+        self.hub = Hub()  # the web server's publisher must accept every item relayed
 
-    def publish(self, topic: str, payload: dict) -> None:
+    def publish(self, topic: str, payload: Any) -> None:
+        self.hub.publish(topic, payload)
         with self.cond:
             if topic == "state":
                 self.frames += 1
@@ -116,9 +119,10 @@ def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
     try:
         create = {"type": "create_session", "participant_code": "P1", "protocol": "demo.toml"}
         sid = ep.handle(parse_command(create), Role.CLINICIAN).data["session_id"]
-        assert ep.handle(
+        source = ep.handle(
             parse_command({"type": "select_source", "kind": "keyboard"}), "clinician"
-        ).ok
+        )
+        assert source.ok, source.message
         answers = [
             Answer("paper", 0, "Q0", "x", 3, "2025-01-01T10:00:00+00:00",
                    "2025-01-01T10:01:00+00:00")
@@ -149,7 +153,7 @@ def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
         assert "SIGKILL" in faults[0]["message"]
         snap = ep.snapshot()
         assert snap["open"] is False and snap["health"]["state"] == "down"
-        assert [s["session_id"] for s in ep.sessions()] == [sid]  # read from disk meanwhile
+        assert [s.session_id for s in ep.sessions()] == [sid]  # read from disk meanwhile
         refused = ep.handle(parse_command({"type": "pause"}), Role.CLINICIAN)
         assert not refused.ok and "not running" in refused.message
         # Every row committed before the kill is still there, unchanged.
@@ -169,6 +173,7 @@ def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
         assert pub.wait(lambda: any(h.get("pid") == new_pid for h in pub.health))
     finally:
         ep.stop()
+    assert pub.hub.unknown_topics == 0  # typed payloads the hub fans out, death reports too
     store = DataRoot(root).open_session(sid)
     kinds = [e.kind for e in store.events()]
     assert "session_resumed" in kinds

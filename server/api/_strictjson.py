@@ -1,10 +1,11 @@
-"""Strict JSON both ways: no NaN/Infinity out (browsers cannot parse them), none in.
+"""Strict JSON in: no NaN/Infinity (browsers cannot send them, Python's ``json`` accepts them).
 
-Out: ``dumps`` / ``json_response`` turn non-finite floats into null.
-In: ``loads_finite`` refuses ``NaN``, ``Infinity``, ``-Infinity`` and numbers that
-overflow to infinity (``1e999``), which Python's ``json`` accepts but JSON does not;
+``loads_finite`` refuses ``NaN``, ``Infinity``, ``-Infinity`` and numbers that overflow
+to infinity (``1e999``), which Python's ``json`` accepts but JSON does not;
 ``FiniteJsonMiddleware`` applies it to every JSON request body before any handler
-(422 naming the field), and the websocket parser applies it to every frame.
+(422 naming the field), and the websocket parser applies it to every frame. Strict
+JSON out is the runtime's typed encoding (``server.runtime.payloads.encode_json``:
+non-finite floats become null); ``json_response`` and ``validation_error_body`` use it.
 """
 
 from __future__ import annotations
@@ -14,37 +15,18 @@ import math
 from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
+import msgspec
+from starlette.responses import Response
+
+from server.runtime.payloads import encode_json
+
 Loc = tuple[str | int, ...]
 NON_FINITE_MSG = "Input should be a finite number"
 
 
-def _clean(value: Any) -> Any:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {str(k): _clean(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_clean(v) for v in value]
-    if hasattr(value, "tolist"):  # numpy scalars and arrays
-        return _clean(value.tolist())
-    if isinstance(value, str | int | bool) or value is None:
-        return value
-    return str(value)
-
-
-def dumps(obj: Any) -> str:
-    """Compact JSON; non-finite floats become null, numpy values become lists/numbers."""
-    try:
-        return json.dumps(obj, separators=(",", ":"), allow_nan=False)
-    except (ValueError, TypeError):
-        return json.dumps(_clean(obj), separators=(",", ":"), allow_nan=False)
-
-
-def json_response(obj: Any, status_code: int = 200) -> Any:
-    """A JSON response that survives NaN/Infinity and numpy values (as ``dumps``)."""
-    from starlette.responses import Response
-
-    return Response(dumps(obj), status_code=status_code, media_type="application/json")
+def json_response(obj: object, status_code: int = 200) -> Response:
+    """A strict JSON response (non-finite floats null, numpy values numbers, payloads typed)."""
+    return Response(encode_json(obj), status_code=status_code, media_type="application/json")
 
 
 class NonFiniteNumberError(ValueError):
@@ -152,8 +134,8 @@ class FiniteJsonMiddleware:
         await self.app(scope, replay, send)
 
 
-async def _send_json(send: Send, status: int, obj: Any) -> None:
-    body = dumps(obj).encode()
+async def _send_json(send: Send, status: int, obj: object) -> None:
+    body = encode_json(obj)
     headers = [(b"content-type", b"application/json"), (b"content-length", b"%d" % len(body))]
     await send({"type": "http.response.start", "status": status, "headers": headers})
     await send({"type": "http.response.body", "body": body})
@@ -171,4 +153,5 @@ def validation_error_body(errors: Any) -> dict[str, Any]:
             {"type": str(e.get("type")), "loc": list(e.get("loc", ())), "msg": str(e.get("msg"))}
             for e in errors
         ]
-    return {"detail": _clean(detail)}
+    clean: object = msgspec.json.decode(encode_json(detail))  # NaN -> null, objects -> text
+    return {"detail": clean}
