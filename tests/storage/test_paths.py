@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import string
 from pathlib import Path
 
 import pytest
@@ -75,15 +76,28 @@ def test_root_refuses_bad_ids_everywhere(root: DataRoot, bad: str) -> None:
         root.create_session(bad, "P01")
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.text(max_size=80))
-def test_any_accepted_id_stays_directly_under_the_root(tmp_path_factory, text: str) -> None:
-    root = DataRoot(tmp_path_factory.getbasetemp() / "prop_root")
+# Candidates near the rule: the accepted alphabet mixed with separators, dots, NUL, space
+# and "~" (arbitrary unicode text is almost never accepted, so it exercised the assertion
+# in few of its examples), plus arbitrary text for the rest.
+_ID_CHARS = string.ascii_letters + string.digits + "_-"
+_NEAR_IDS = st.text(alphabet=_ID_CHARS + "./\\\x00 ~", min_size=1, max_size=70)
+
+
+@pytest.fixture(scope="module")
+def prop_root(tmp_path_factory: pytest.TempPathFactory) -> DataRoot:
+    """One root for all the examples (session_path only reads it)."""
+    return DataRoot(tmp_path_factory.mktemp("prop_root"))
+
+
+# 60 examples (was 200 of st.text): most now reach the assertion instead of the rejection.
+@settings(max_examples=60, deadline=None)
+@given(st.one_of(_NEAR_IDS, _NEAR_IDS.map(lambda s: "a" + s), st.text(max_size=80)))
+def test_any_accepted_id_stays_directly_under_the_root(prop_root: DataRoot, text: str) -> None:
     try:
-        path = root.session_path(text)
+        path = prop_root.session_path(text)
     except SessionIdError:
         return
-    assert path.resolve().parent == root.path
+    assert path.resolve().parent == prop_root.path
 
 
 def test_symlinked_session_folder_escaping_the_root_is_refused(root: DataRoot, tmp_path: Path):
