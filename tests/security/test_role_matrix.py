@@ -26,7 +26,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
-import pytest
 from starlette.websockets import WebSocketDisconnect
 
 from tests.api.conftest import ORIGIN, Env
@@ -265,20 +264,25 @@ def _ws_accepted(env: Env, creds: Creds, path: str, cred: str, rule: Rule) -> bo
         env.client.cookies.clear()
 
 
-@pytest.mark.parametrize("cred", CREDENTIALS)
-def test_every_route_refuses_or_admits_each_credential_as_its_rule_says(
-    make_env: Any, cred: str
-) -> None:
+def test_every_route_refuses_or_admits_each_credential_as_its_rule_says(make_env: Any) -> None:
     env: Env = make_env()
     creds = _creds(env)
     problems = []
+    # The clinician last: its pass over the routes ends with the logout.
+    for cred in sorted(CREDENTIALS, key=lambda c: c == "clinician"):
+        problems += [(cred, *p) for p in _problems(env, creds, cred)]
+    assert not problems, problems
+
+
+def _problems(env: Env, creds: Creds, cred: str) -> list[tuple[Any, ...]]:
+    problems: list[tuple[Any, ...]] = []
     for method, path in routes_of(env.app):
         rule = rule_for(method, path)
         assert rule is not None, (method, path)
         allowed = cred in rule.allowed
         if method == "WS":
             if rule.name == "observer websocket" and "/3d" in path:
-                continue  # the relay's backend (viser) is off in tests: see test_relays
+                continue  # the relay's backend (viser) is off in tests: see test_connections
             got = _ws_accepted(env, creds, path, cred, rule)
             if got != allowed:
                 problems.append((method, path, "accepted" if got else "refused"))
@@ -290,4 +294,4 @@ def test_every_route_refuses_or_admits_each_credential_as_its_rule_says(
             problems.append((method, path, code, location, "should pass"))
         elif not allowed and not rule.refuses(code, location):
             problems.append((method, path, code, location, f"should be refused ({rule.name})"))
-    assert not problems, (cred, problems)
+    return problems
