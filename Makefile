@@ -5,7 +5,15 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 SERIAL_TESTS := tests/api/test_fuzz.py tests/web/test_browser.py tests/viz/test_browser.py
 
-.PHONY: run test lint format bench clean
+# The core tests against the declared minimum versions: uv installs every direct
+# dependency at the lowest version pyproject.toml allows (--resolution lowest-direct)
+# into a scratch venv. A minimum the code has outgrown fails here.
+MIN_VENV := .venv-min
+MIN_TESTS := tests/features tests/mtu tests/dynamics tests/control tests/intent \
+	tests/kernels tests/modelfile tests/training tests/task tests/metrics tests/protocol \
+	tests/storage tests/api/test_settings.py tests/api/test_engine_mode.py
+
+.PHONY: run test test-min lint format bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +35,12 @@ test: $(STAMP)
 	$(BIN)/pytest -q -ra -n 2 --dist loadfile $(patsubst %,--ignore=%,$(SERIAL_TESTS))
 	$(BIN)/pytest -q -ra $(SERIAL_TESTS)
 
+test-min: $(STAMP)
+	rm -rf $(MIN_VENV)
+	$(BIN)/uv venv --quiet --python $(BIN)/python $(MIN_VENV)
+	$(BIN)/uv pip install --quiet --python $(MIN_VENV)/bin/python --resolution lowest-direct -e '.[test]'
+	$(MIN_VENV)/bin/python -m pytest -q -ra -n 2 --dist loadfile -p no:cacheprovider $(MIN_TESTS)
+
 lint: $(STAMP)
 	$(BIN)/ruff check server tests benchmarks
 
@@ -38,4 +52,4 @@ bench: $(STAMP)
 	$(BIN)/impedance-lab bench all
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) $(MIN_VENV) .pytest_cache
