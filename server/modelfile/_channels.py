@@ -51,23 +51,29 @@ def model_channel_map(doc: Mapping[str, Any], where: str = "model") -> dict[str,
         raise ModelFileError(f"{where}: method: expected 'M' or 'B', got {method!r}")
     recorded = doc.get("channel_map")
     if recorded is not None:
-        keys = ("extensor", "flexor") if method == "M" else ("baseline",)
-        if not isinstance(recorded, dict) or set(recorded) != set(keys):
-            raise ModelFileError(
-                f"{where}: channel_map: method {method} records exactly {list(keys)}, "
-                f"got {recorded!r}"
-            )
-        if method == "M":
-            ext, flex = _one_based(
-                [recorded["extensor"], recorded["flexor"]], f"{where}: channel_map"
-            )
-            if ext == flex:
-                raise ModelFileError(f"{where}: channel_map: extensor and flexor are both {ext}")
-            return {"extensor": ext, "flexor": flex}
-        base = _one_based(recorded["baseline"], f"{where}: channel_map.baseline")
-        if not base or len(set(base)) != len(base):
-            raise ModelFileError(f"{where}: channel_map.baseline: needs unique channels")
-        return {"baseline": base}
+        return _recorded_map(method, recorded, where)
+    return _legacy_map(doc, method, where)
+
+
+def _recorded_map(method: str, recorded: Any, where: str) -> dict[str, Any]:
+    keys = ("extensor", "flexor") if method == "M" else ("baseline",)
+    if not isinstance(recorded, dict) or set(recorded) != set(keys):
+        raise ModelFileError(
+            f"{where}: channel_map: method {method} records exactly {list(keys)}, got {recorded!r}"
+        )
+    if method == "M":
+        ext, flex = _one_based([recorded["extensor"], recorded["flexor"]], f"{where}: channel_map")
+        if ext == flex:
+            raise ModelFileError(f"{where}: channel_map: extensor and flexor are both {ext}")
+        return {"extensor": ext, "flexor": flex}
+    base = _one_based(recorded["baseline"], f"{where}: channel_map.baseline")
+    if not base or len(set(base)) != len(base):
+        raise ModelFileError(f"{where}: channel_map.baseline: needs unique channels")
+    return {"baseline": base}
+
+
+def _legacy_map(doc: Mapping[str, Any], method: str, where: str) -> dict[str, Any]:
+    """A format-1 file: its 0-based ``channels`` list, else what every training wrote."""
     legacy = doc.get("channels")
     if legacy is None:
         if method == "M":
