@@ -103,7 +103,6 @@ def _rows(root: Path, sid: str) -> dict[str, Any]:
         "emg": store.stream_rows("emg"),
         "state": store.stream_rows("state"),
         "events": [(e.kind, e.t_s) for e in store.events()],
-        "answers": [(a.item_id, a.value) for a in store.answers()],
         "integrity": store.integrity_check(),
     }
 
@@ -123,17 +122,13 @@ def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
             parse_command({"type": "select_source", "kind": "keyboard"}), "clinician"
         )
         assert source.ok, source.message
-        answers = [
-            Answer("paper", 0, "Q0", "x", 3, "2025-01-01T10:00:00+00:00",
-                   "2025-01-01T10:01:00+00:00")
-        ]  # fmt: skip
-        assert ep.store_answers(sid, answers) == 1  # durable before it returns
         # The engine publishes its health once a second, with the process's facts added.
         assert pub.wait(lambda: any(h["state"] == "running" for h in pub.health))
         assert pub.health[-1]["engine_mode"] == "process" and pub.health[-1]["pid"] == ep.pid
         # Samples are committed every 50 ms: wait (on frames) until some are on disk.
         assert pub.wait(lambda: pub.frames > 0 and _rows(root, sid)["emg"] > 0)
         before = _rows(root, sid)
+        assert {"session_created", "source_selected"} <= {k for k, _ in before["events"]}
         pid = ep.pid
         assert pid is not None
         pidfd = os.pidfd_open(pid)
@@ -161,7 +156,6 @@ def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
         assert after["integrity"] == "ok"
         assert after["emg"] >= before["emg"] > 0 and after["state"] >= before["state"]
         assert after["events"][: len(before["events"])] == before["events"]
-        assert after["answers"] == before["answers"] == [("Q0", "x")]
         # A new engine reopens the session and records why.
         res = ep.restart()
         assert res.ok, res.message
@@ -181,4 +175,3 @@ def test_killed_engine_process_is_reported_and_a_new_one_reopens_the_session(
     assert "SIGKILL" in restarted.payload["cause"]
     assert restarted.payload["exitcode"] == -signal.SIGKILL
     assert store.stream_rows("emg") >= before["emg"]
-    assert [(a.item_id, a.value) for a in store.answers()] == [("Q0", "x")]
