@@ -96,8 +96,8 @@ class Settings(BaseSettings):
     realtime_priority: Annotated[int, Field(ge=2, le=98)] | None = 10
     # With >= 2 CPUs and engine_mode "process": the engine process pinned to the last CPU
     # (its threads stay on one warm core; at real-time priority nothing ordinary can take
-    # it). The web server is not pinned: measured, confining it to the other CPU starved
-    # the websocket fan-out on a loaded machine (benchmarks/RESULTS.md).
+    # it). The web server is not pinned: confining it to the other CPU did not help the
+    # loop and the observers got fewer frames (benchmarks/RESULTS.md).
     pin_cpus: bool = True
 
     @field_validator("host")
