@@ -69,7 +69,21 @@ class TaskShownMsg(_Msg):
     trial_index: Annotated[int, Field(ge=0, le=100_000)] | None = None
 
 
+class ScreenMsg(_Msg):
+    """The participant's window and the scale the task page uses (on connect and on
+    every resize); stored with each trial."""
+
+    type: Literal["screen"]
+    id: MsgId = None
+    width_px: Annotated[int, Field(ge=1, le=100_000)]
+    height_px: Annotated[int, Field(ge=1, le=100_000)]
+    px_per_deg: Annotated[float, Field(gt=0, le=10_000, allow_inf_nan=False)]
+    scale: Annotated[float, Field(gt=0, le=100, allow_inf_nan=False)]
+    targets_visible: bool
+
+
 MODELS: dict[str, type[BaseModel]] = {
+    "screen": ScreenMsg,
     "task_shown": TaskShownMsg,
     "ping": PingMsg,
     "pong": PongMsg,
@@ -81,7 +95,7 @@ MODELS: dict[str, type[BaseModel]] = {
 ALLOWED_MESSAGES: dict[Role, frozenset[str]] = {
     Role.CLINICIAN: frozenset({"ping", "pong", "command"}),
     Role.PARTICIPANT: frozenset(
-        {"ping", "pong", "command", "virtual_emg", "questionnaire", "task_shown"}
+        {"ping", "pong", "command", "virtual_emg", "questionnaire", "task_shown", "screen"}
     ),
     Role.OBSERVER: frozenset({"ping", "pong"}),
 }

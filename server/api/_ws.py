@@ -38,6 +38,7 @@ from server.api._messages import (
     PingMsg,
     PongMsg,
     QuestionnaireMsg,
+    ScreenMsg,
     TaskShownMsg,
     parse_inbound,
 )
@@ -51,7 +52,7 @@ from server.api._security import origin_allowed
 from server.api._services import Services
 from server.api._views import full_view, participant_snapshot, participant_view, scoped_snapshot
 from server.api._websessions import COOKIE_NAME
-from server.runtime.commands import Role, TaskShown, is_allowed, parse_command
+from server.runtime.commands import Role, ScreenReport, TaskShown, is_allowed, parse_command
 from server.runtime.ports import JsonObject
 
 _log = logging.getLogger(__name__)
@@ -118,6 +119,11 @@ class _Conn:
             await self.questionnaire(msg)
         elif isinstance(msg, TaskShownMsg):
             await self.task_shown(msg)
+        elif isinstance(msg, ScreenMsg):
+            cmd = ScreenReport(session_id=self.session_id, **msg.model_dump(exclude={"type", "id"}))
+            result = await run_in_threadpool(self.svc.engine.handle, cmd, self.role)
+            if not result.ok and msg.id is not None:
+                self.channel.control({"type": "result", "id": msg.id, "ok": False})
 
     async def task_shown(self, msg: TaskShownMsg) -> None:
         """The page shows the task: the engine's TaskShown command on the page's own

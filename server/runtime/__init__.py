@@ -9,6 +9,7 @@ Public API::
     EngineProcess                             # the Engine in a child process (no shared GIL)
 """
 
+from server.runtime._activity import QuestionnaireClosedError
 from server.runtime._clock import Clock, FakeClock, MonotonicClock
 from server.runtime._config import EngineConfig
 from server.runtime._worker import ProcessTrainer, TrainingCancelledError
@@ -41,6 +42,7 @@ __all__ = [
     "NullPublisher",
     "ProcessTrainer",
     "Publisher",
+    "QuestionnaireClosedError",
     "Role",
     "Scene",
     "Trainer",

@@ -33,11 +33,14 @@ _DECLINE_OUTCOMES: dict[str, tuple[str, str]] = {
 class Questionnaire(Activity):
     phase = "questionnaire"
 
-    def __init__(self, step: QuestionnaireStep, occasion: int) -> None:
+    def __init__(self, step: QuestionnaireStep, occasion: int, *, mid_block: bool = False) -> None:
         super().__init__()
         self.step = step
         self.step_index = step.index
         self.occasion = occasion
+        # asked after some of the block's trials (every N trials), not at its end: the
+        # form's wording then speaks of "the trials you have just done"
+        self.mid_block = mid_block
 
     def info(self) -> dict[str, Any]:
         s = self.step
@@ -47,7 +50,14 @@ class Questionnaire(Activity):
             "block_name": s.block_name,
             "after_trial": s.after_trial,
             "occasion": self.occasion,
+            "mid_block": self.mid_block,
         }
+
+    def _closed(self, t_s: float, session: LiveSession, outcome: str, by: str) -> None:
+        """The one event both sides act on: the form is closed (answered, declined or
+        skipped); the participant's page leaves the form at once."""
+        payload = {**self.info(), "outcome": outcome, "by": by}
+        session.emit("questionnaire_closed", t_s, payload, block_index=self.step.block_index)
 
     def start(self, t_s: float, session: LiveSession) -> None:
         session.emit("questionnaire_shown", t_s, self.info(), block_index=self.step.block_index)
@@ -61,14 +71,15 @@ class Questionnaire(Activity):
             or (occasion is not None and occasion != self.occasion)
         ):
             raise CommandRefusedError(
-                f"waiting for questionnaire {s.ref!r} block {s.block_index}"
-                f" occasion {self.occasion}, got {ref!r} block {block_index} occasion {occasion}"
+                f"That is not the questionnaire open now: questionnaire {s.ref!r} of block"
+                f" {s.block_index + 1} (its form {self.occasion + 1} in the block) is waiting."
             )
 
     def answered(self, t_s: float, session: LiveSession, ref: str, occasion: int | None) -> None:
         self._check(ref, None, occasion)
         session.emit("questionnaire_answered", t_s, self.info(), block_index=self.step.block_index)
         self.done, self.outcome = True, "completed"
+        self._closed(t_s, session, "answered", "participant")
 
     def declined(
         self,
@@ -89,6 +100,7 @@ class Questionnaire(Activity):
         payload = {**self.info(), "by": by, "at_utc": at_utc, "reason": reason.strip()}
         session.emit(kind, t_s, payload, block_index=self.step.block_index)
         self.done, self.outcome = True, outcome
+        self._closed(t_s, session, outcome, by)
 
     def frame(self, t_s: float) -> dict[str, Any]:
         return {"questionnaire": self.step.ref, "block_index": self.step.block_index}

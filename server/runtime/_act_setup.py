@@ -83,8 +83,26 @@ class SignalCheck(Activity):
             )
         if t - self._t0 >= self.duration_s - 1e-9:
             self.flags = self._flags(s, t)
-            s.emit("signal_check_done", t, {"flags": self.flags, "ok": not any(self.flags)})
+            fe = s.frontend
+            result = {
+                "ok": not any(self.flags),
+                # RMS in the source's own units (Myo: counts; keyboard: drive units)
+                "rms_per_channel": [float(v) for v in fe.latest_rms],
+                "flags_per_channel": [",".join(f) or "ok" for f in self.flags],
+                "flat_below_rms": self.flat_rms,
+                "no_signal_after_s": float(fe.watchdog.timeout_s),
+                "duration_s": self.duration_s,
+            }
+            s.results["signal_check"] = {"title": "Signal check", **result}
+            s.emit(
+                "signal_check_done", t, {"flags": self.flags, "ok": result["ok"], "result": result}
+            )
             self.done, self.outcome = True, "completed"
+
+    def abort(self, t_s: float, session: LiveSession) -> None:
+        # The remaining time is cleared on every screen: the check is over.
+        session.set_progress("signal_check", {"remaining_s": None, "state": "aborted"})
+        super().abort(t_s, session)
 
     def frame(self, t_s: float) -> dict[str, Any]:
         return {"instruction": "relax"}
@@ -171,9 +189,15 @@ class Calibration(Activity):
             self.done, self.outcome = True, "failed"
             return
         session.normalizer = self.normalizer
-        session.emit(
-            "calibration_done", t_s, {"normalizer": self.normalizer.model_dump(mode="json")}
-        )
+        n = self.normalizer.model_dump(mode="json")
+        result = {
+            # the maximum raw RMS per channel over the contractions (source units)
+            "max_rms_per_channel": n.get("max_per_channel"),
+            "floor": n.get("floor"),
+            "contractions": len(self.contractions),
+        }
+        session.results["calibration"] = {"title": "Calibration", **result}
+        session.emit("calibration_done", t_s, {"normalizer": n, "result": result})
         self.done, self.outcome = True, "completed"
 
     def pause(self, t_s: float, session: LiveSession) -> None:

@@ -11,7 +11,9 @@ sets the force-field magnitude of that method's blocks.
 
 from __future__ import annotations
 
+import logging
 import math
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -22,6 +24,7 @@ from server.runtime.ports import Trainer
 from server.storage import Model
 
 PROGRESS_HZ = 4.0
+_log = logging.getLogger(__name__)
 
 DatasetBuilder = Callable[[LiveSession], Any]
 
@@ -35,6 +38,62 @@ def _finite(obj: Any) -> Any:
     if isinstance(obj, list | tuple):
         return [_finite(v) for v in obj]
     return obj
+
+
+class _Rate:
+    """Evaluations per second measured from the reports (first to last)."""
+
+    def __init__(self) -> None:
+        self._first: tuple[float, int] | None = None
+        self._last: tuple[float, int] | None = None
+
+    def add(self, t_s: float, evaluations: object) -> None:
+        if not isinstance(evaluations, int):
+            return
+        if self._first is None:
+            self._first = (t_s, evaluations)
+        self._last = (t_s, evaluations)
+
+    def per_s(self) -> float | None:
+        if self._first is None or self._last is None or self._last[0] <= self._first[0]:
+            return None
+        return (self._last[1] - self._first[1]) / (self._last[0] - self._first[0])
+
+
+def _clinician_error(error: str | None) -> str | None:
+    """A trainer's error for the clinician: no exception class, no server path."""
+    if error is None:
+        return None
+    text = error.split(": ", 1)[1] if re.match(r"^[A-Za-z_]+Error: ", error) else error
+    text = re.sub(r"(?:/[^\s:,;'\"]+)+", "the session data", text)
+    return text.replace("the session data: the session data", "the session data")
+
+
+def _get(doc: Any, *keys: str) -> Any:
+    for k in keys:
+        if not isinstance(doc, dict):
+            return None
+        doc = doc.get(k)
+    return doc
+
+
+def training_result(model: Any, duration_s: float, last: dict[str, Any]) -> dict[str, Any]:
+    """What the clinician sees after a training: the validation RMSE of q_f against the
+    trivial predictor's (the training-mean angle; a model that does not beat it has
+    learnt nothing), the evaluations done and the duration."""
+    val = _get(model, "evaluation", "validation", "rmse_q_f_rad")
+    trivial = _get(model, "evaluation", "trivial", "validation", "rmse_rad")
+    out: dict[str, Any] = {
+        "duration_s": duration_s,
+        "evaluations": last.get("evaluations"),
+        "validation_rmse_q_f_rad": val,
+        "train_rmse_q_f_rad": _get(model, "evaluation", "train", "rmse_q_f_rad"),
+        "trivial_validation_rmse_rad": trivial,
+    }
+    if isinstance(val, int | float) and isinstance(trivial, int | float) and trivial > 0:
+        out["better_than_trivial"] = bool(val < trivial)
+        out["rmse_ratio_to_trivial"] = float(val / trivial)
+    return _finite(out)
 
 
 class Training(Activity):
@@ -57,6 +116,7 @@ class Training(Activity):
         self._next_progress = 0.0
         self._last: dict[str, Any] = {}
         self._t0 = 0.0
+        self._rate = _Rate()
 
     def start(self, t_s: float, session: LiveSession) -> None:
         self._t0 = t_s
@@ -68,19 +128,36 @@ class Training(Activity):
         s, t = ctx.session, ctx.t_s
         while self.job.progress:
             self._last = self.job.progress.popleft()
-        if self._last and t >= self._next_progress:
+            self._rate.add(t, self._last.get("evaluations"))
+        if t >= self._next_progress:
             self._next_progress = t + 1.0 / PROGRESS_HZ
-            s.set_progress(
-                "training",
-                {
-                    "method": self.method,
-                    "state": "running",
-                    "elapsed_s": t - self._t0,
-                    **self._last,
-                },
-            )
+            s.set_progress("training", self._progress(t))
         if self.job.done:
             self._finish(t, s)
+
+    def _progress(self, t: float) -> dict[str, Any]:
+        """Honest progress: the elapsed time from the start (also before the trainer's
+        first report), evaluations per second as measured here and the ETA from that
+        rate; a trainer without counted evaluations (B fits in one go: "0 / 1") shows
+        as running with its elapsed time only."""
+        last = dict(self._last)
+        max_ev = last.get("max_evaluations")
+        counted = isinstance(max_ev, int) and max_ev > 1
+        info: dict[str, Any] = {
+            **last,
+            "method": self.method,
+            "state": "running",
+            "elapsed_s": t - self._t0,
+            "stage": "evaluating" if last else "preparing the training data",
+        }
+        if not counted:
+            info.update(max_evaluations=None, evaluations=None, eta_s=None, stage="fitting")
+            return _finite(info)
+        rate = self._rate.per_s()
+        info["evaluations_per_s"] = rate
+        if rate is not None and rate > 0:
+            info["eta_s"] = max(0.0, (max_ev - int(last.get("evaluations") or 0)) / rate)
+        return _finite(info)
 
     def _finish(self, t_s: float, session: LiveSession) -> None:
         out = self.job.outcome
@@ -88,13 +165,16 @@ class Training(Activity):
         self.done = True
         if out.model is None:
             self.outcome = "aborted" if out.cancelled else "failed"
+            if out.error is not None:  # the full text (paths, exception) for the developer
+                _log.warning("training %s failed: %s", self.method, out.error)
+            error = _clinician_error(out.error)
             session.emit(
                 "training_failed" if not out.cancelled else "training_aborted",
                 t_s,
-                {"method": self.method, "error": out.error},
+                {"method": self.method, "error": error},
             )
             session.set_progress(
-                "training", {"method": self.method, "state": self.outcome, "error": out.error}
+                "training", {"method": self.method, "state": self.outcome, "error": error}
             )
             return
         model = out.model
@@ -115,8 +195,16 @@ class Training(Activity):
         tau = model.get("training_max_abs_tau_f_nm") if isinstance(model, dict) else None
         if isinstance(tau, int | float) and tau > 0:
             session.tau_f_max_nm[self.method] = float(tau)
-        session.emit("training_done", t_s, {"method": self.method, "duration_s": out.duration_s})
-        session.set_progress("training", {"method": self.method, "state": "done", **self._last})
+        result = training_result(model, out.duration_s, self._last)
+        session.results[f"training-{self.method}"] = {"title": f"Training {self.method}", **result}
+        session.emit(
+            "training_done",
+            t_s,
+            {"method": self.method, "duration_s": out.duration_s, "result": result},
+        )
+        session.set_progress(
+            "training", _finite({**self._last, "method": self.method, "state": "done", **result})
+        )
         self.outcome = "completed"
 
     def abort(self, t_s: float, session: LiveSession) -> None:

@@ -255,6 +255,8 @@ class Trials(Activity):
         events = self.task.start_trial(self._task_t(t), self.trial_index, target_index)
         payload = {
             **self._describe_block(),
+            # the participant's window and scale (None: no page reported one)
+            "screen": s.participant_screen,
             "condition": self.step.block_kind,
             "target_index": target_index,
             "target_rad": self.config.targets_rad[target_index],
@@ -301,6 +303,16 @@ class Trials(Activity):
             **measures,
         }
         self.results.append(result)
+        so_far = s.trial_finished(
+            self.step.block_index,
+            self.trial_index,
+            outcome,
+            rec.get("elapsed_s"),
+            rec.get("near_misses"),
+            title=f"Block {self.step.block_index + 1} · {self.step.block_name}",
+            n_trials=self.step.block_trials,
+        )
+        result["block_so_far"] = so_far
         s.emit(
             "trial_end",
             t,
@@ -314,6 +326,7 @@ class Trials(Activity):
     def _store_trial(
         self, t: float, s: LiveSession, outcome: str, target_index: int, measures: dict[str, Any]
     ) -> None:
+        measures = {**measures, "screen": s.participant_screen}  # the window it ran in
         try:
             s.writer.end_trial(
                 Trial(
@@ -364,7 +377,16 @@ class Trials(Activity):
         s.emit(
             "block_segment_end",
             t,
-            {**self._describe_block(), "successes": n_ok, "trials": len(self.results)},
+            {
+                **self._describe_block(),
+                "successes": n_ok,
+                "trials": len(self.results),
+                "result": {
+                    k: v
+                    for k, v in s.results.get(f"block-{self.step.block_index}", {}).items()
+                    if k != "title"
+                },
+            },
             block_index=self.step.block_index,
         )
 

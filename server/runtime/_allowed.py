@@ -56,6 +56,8 @@ class SessionFacts:
     has_trials: bool = False  # at least one trial finished (a report has data)
     report_running: bool = False
     has_acquisition: bool = True  # the protocol has an acquisition step
+    # the participant's page reported whether it shows every target (None: no report)
+    targets_visible: bool | None = None
     methods: tuple[str, ...] = ("M", "B")
     extra: dict[str, Any] = field(default_factory=dict)
 
@@ -112,6 +114,11 @@ def _block(f: SessionFacts, b: BlockFacts) -> str | None:
         return (
             f"Calibrate first: {label} needs a normaliser; the session has no calibration"
             f" and the {b.method} model carries none."
+        )
+    if f.targets_visible is False:
+        return (
+            "The participant's window does not show every target: enlarge the window"
+            " (or full screen) on the participant's screen."
         )
     return _need_source(f)
 

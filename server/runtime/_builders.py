@@ -27,6 +27,7 @@ from server.runtime._act_training import DatasetBuilder, Training
 from server.runtime._act_trials import Trials
 from server.runtime._activity import Activity, CommandRefusedError
 from server.runtime._intent import ControllerFactory
+from server.runtime._report import Reporter
 from server.runtime.commands import StartCommand
 from server.runtime.ports import Trainer
 from server.task import (
@@ -53,6 +54,8 @@ class RunnerDeps:
     trainer: Trainer | None
     dataset_builder: DatasetBuilder
     inline_training: bool = False
+    # builds the session's report (``_report``); None: the analysis package's
+    reporter: Reporter | None = None
 
 
 def force_field_vector(protocol: Protocol, block_index: int, tau_max: float | None) -> np.ndarray:

@@ -193,6 +193,11 @@ class SessionRunner:
             has_trials=bool(self.trials_done),
             report_running=self.report_running,
             has_acquisition=bool(acq),
+            targets_visible=(
+                None
+                if s.participant_screen is None
+                else bool(s.participant_screen.get("targets_visible"))
+            ),
         )
 
     def allowed_commands(self) -> list[AllowedCommand]:
@@ -331,6 +336,15 @@ class SessionRunner:
         act.task_shown(t_s, self.session, trial_index)
         if not was:
             self.session_changed(t_s)
+
+    def screen_reported(self, t_s: float, screen: dict[str, Any]) -> None:
+        """The participant's window and scale (stored with every trial from now on)."""
+        s = self.session
+        changed = s.participant_screen != screen
+        s.participant_screen = dict(screen)
+        if changed:
+            s.emit("participant_screen", t_s, dict(screen))
+            self.session_changed(t_s)  # a block may become (im)possible
 
     def abort_and_repeat(self, t_s: float) -> None:
         """Abort the running trial and run it again (see ``Trials.abort_and_repeat``)."""

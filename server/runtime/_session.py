@@ -81,6 +81,8 @@ class LiveSession:
         # The source is a virtual participant (it looks at ``screen``): it acknowledges
         # the task and presses Ready itself.
         self.virtual_participant = False
+        # the participant's window and scale as its task page last reported them
+        self.participant_screen: dict[str, Any] | None = None
         self.normalizer: Normalizer | None = None
         self.models: dict[str, dict[str, Any]] = {}
         self.tau_f_max_nm: dict[str, float] = {}

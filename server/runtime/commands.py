@@ -132,6 +132,19 @@ class TaskShown(_Cmd):
     )
 
 
+class ScreenReport(_Cmd):
+    """The participant's window and the scale its task page uses (sent on connect and
+    on every resize): stored with every trial; a block is refused while the page says
+    not every target is visible."""
+
+    type: Literal["screen_report"] = "screen_report"
+    width_px: int = Field(ge=1, le=100_000)
+    height_px: int = Field(ge=1, le=100_000)
+    px_per_deg: float = Field(gt=0, le=10_000, allow_inf_nan=False)
+    scale: float = Field(gt=0, le=100, allow_inf_nan=False)
+    targets_visible: bool
+
+
 class NextStep(_Cmd):
     """Advance the protocol to its next step (clinician)."""
 
@@ -187,7 +200,8 @@ Command = Annotated[
     | SkipQuestionnaire
     | AbortAndRepeat
     | Report
-    | TaskShown,
+    | TaskShown
+    | ScreenReport,
     Field(discriminator="type"),
 ]
 
@@ -222,7 +236,7 @@ class Role(StrEnum):
 # questionnaire put to them; they never
 # drive the protocol otherwise or learn the method. The clinician skips a
 # questionnaire with its own command, so the record says who ended it.
-_PARTICIPANT_ONLY = frozenset({"ready", "decline_questionnaire", "task_shown"})
+_PARTICIPANT_ONLY = frozenset({"ready", "decline_questionnaire", "task_shown", "screen_report"})
 ALLOWED_COMMANDS: dict[Role, frozenset[str]] = {
     Role.CLINICIAN: frozenset(COMMAND_TYPES) - _PARTICIPANT_ONLY,
     Role.PARTICIPANT: _PARTICIPANT_ONLY,

@@ -72,6 +72,7 @@ from server.runtime.commands import (
     Report,
     Resume,
     Role,
+    ScreenReport,
     SelectSource,
     SignalCheck,
     SkipQuestionnaire,
@@ -324,6 +325,12 @@ class Engine:
                 with self._lock:
                     runner.task_shown(self._now(), cmd.trial_index)
                 return self._ok("task shown")
+            case ScreenReport():
+                with self._lock:
+                    runner.screen_reported(
+                        self._now(), cmd.model_dump(exclude={"type", "session_id"})
+                    )
+                return self._ok("screen recorded")
             case AbortAndRepeat():
                 with self._lock:
                     runner.abort_and_repeat(self._now())

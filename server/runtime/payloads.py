@@ -300,6 +300,7 @@ _STAFF_EVENTS = (
     "training_aborted", "training_failed", "block_start", "block_segment_start",
     "block_segment_end", "block_end", "block_aborted", "trial_end", "trial_aborted",
     "field_on", "field_off", "report_start", "report_done", "report_failed",
+    "participant_screen",
 )  # fmt: skip
 EVENT_KINDS: Mapping[str, Visibility] = {
     **dict.fromkeys(_PARTICIPANT_EVENTS, PARTICIPANT),

@@ -55,7 +55,7 @@ def test_with_neither_normaliser_the_block_is_refused_naming_what_is_missing(rig
     assert rig.phase == "ready" and rig.rec.of("events", "block_segment_start") == []
     rig.runner.session.models.clear()
     res = rig.cmd(type="start_block", index=0, ok=False)
-    assert "train the M model" in res.message and "calibrate" in res.message
+    assert "Train M first" in res.message and "calibrate" in res.message
 
 
 def test_a_model_without_normaliser_uses_the_calibration_and_says_so(rig) -> None:

@@ -83,17 +83,15 @@ def test_calibration_redo_and_abort(rig) -> None:
     assert "calibration_done" not in kinds
 
 
-def test_block_pause_reruns_the_trial_and_abort_keeps_finished_trials(rig) -> None:
+def test_block_abort_and_repeat_reruns_the_trial_and_abort_keeps_finished_trials(rig) -> None:
     rig.quick_blocks()
     rig.cmd(type="start_block", index=1)  # the first segment waits for the participant
     assert rig.phase == "instructions"
     rig.cmd(type="ready", role=Role.PARTICIPANT)
     rig.run_until(lambda: len(rig.rec.of("events", "trial_end")) == 1, 15)
     rig.run(2.0)  # inside trial 1
-    rig.cmd(type="pause")
-    rig.run(1.0)
-    assert rig.engine.snapshot()["state"]["target_deg"] is None  # no target while paused
-    rig.cmd(type="resume")
+    rig.cmd(type="abort_and_repeat", ok=False)  # needs the clinician's confirmation
+    rig.cmd(type="abort_and_repeat", confirm=True)
     rig.run_until(lambda: len(rig.rec.of("events", "trial_end")) == 2, 15)
     rig.cmd(type="abort")
     assert rig.phase == "ready"
@@ -105,7 +103,8 @@ def test_block_pause_reruns_the_trial_and_abort_keeps_finished_trials(rig) -> No
     store = DataRoot(rig.engine.data_root.path).open_session(s.session_id)
     rows = [(t.trial_index, t.outcome, t.attempt) for t in store.trials()]
     assert rows[0] == (0, "success", 0)
-    assert rows[1] == (1, "aborted", 0)  # the pause
+    assert rows[1] == (1, "aborted", 0)  # abort and repeat
+    assert store.trials()[1].measures["reason"] == "abort_and_repeat"
     assert rows[2] == (1, "success", 1)  # re-run as a new attempt
     # The abort came while trial 2 was in its rest: it is closed as aborted, re-run later.
     assert rows[3:] == [(2, "aborted", 0), (2, "success", 1), (3, "success", 0)]
@@ -115,9 +114,14 @@ def test_block_pause_reruns_the_trial_and_abort_keeps_finished_trials(rig) -> No
 def test_controls_refused_when_nothing_runs(rig) -> None:
     rig.cmd(type="pause", ok=False)  # no session
     rig.cmd(type="create_session", participant_code="P05", protocol="demo.toml")
-    for kind in ("pause", "resume", "abort", "redo_repetition"):
-        res = rig.cmd(type=kind, ok=False)
-        assert "nothing is running" in res.message
+    reasons = {
+        "pause": "Nothing is running.",
+        "resume": "Nothing is paused.",
+        "abort": "Nothing is running.",
+        "redo_repetition": "There is no repetition or contraction to redo.",
+    }
+    for kind, reason in reasons.items():
+        assert rig.cmd(type=kind, ok=False).message == reason
     rig.cmd(type="start_block", index=0, ok=False)  # not calibrated / trained
     rig.cmd(type="start_block", index=99, ok=False)
     with pytest.raises(ValidationError, match="protocol"):

@@ -45,6 +45,13 @@ EXAMPLES: dict[str, dict[str, Any]] = {
     "abort_and_repeat": {"confirm": True},
     "report": {},
     "task_shown": {"trial": 0},
+    "screen_report": {
+        "width_px": 1280,
+        "height_px": 800,
+        "px_per_deg": 7.5,
+        "scale": 0.75,
+        "targets_visible": True,
+    },
 }
 
 
@@ -62,7 +69,7 @@ def test_role_matrix(rig, role: Role, kind: str) -> None:
 
 def test_role_table() -> None:
     assert ALLOWED_COMMANDS[Role.OBSERVER] == frozenset()
-    participant = frozenset({"ready", "decline_questionnaire", "task_shown"})
+    participant = frozenset({"ready", "decline_questionnaire", "task_shown", "screen_report"})
     assert ALLOWED_COMMANDS[Role.PARTICIPANT] == participant
     assert ALLOWED_COMMANDS[Role.CLINICIAN] == frozenset(COMMAND_TYPES) - participant
     assert set(EXAMPLES) == set(COMMAND_TYPES)

@@ -52,7 +52,7 @@ def test_decline_and_skip_record_an_event_and_the_block_goes_on(tmp_path: Path) 
     # A decline naming another form (a stale page) is refused; the clinician cannot
     # decline in the participant's name (it skips, with its own command).
     res = rig.cmd(type="decline_questionnaire", role=Role.PARTICIPANT, occasion=1, ok=False)
-    assert "waiting for questionnaire 'paper'" in res.message
+    assert "questionnaire 'paper' of block 3" in res.message and "is waiting" in res.message
     rig.cmd(type="decline_questionnaire", ok=False)
     assert rig.phase == "questionnaire"
 

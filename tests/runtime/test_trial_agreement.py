@@ -109,3 +109,19 @@ def test_pause_freezes_the_trial_and_resume_continues_it(rig) -> None:
     # the task's clock excludes the pause
     assert first.measures["elapsed_s"] < first.end_t_s - first.start_t_s - 5.0
     assert math.isfinite(first.measures["elapsed_s"])
+
+
+def test_the_screen_the_page_reports_is_checked_and_stored(rig) -> None:
+    rig.quick_blocks()
+    screen = {"width_px": 640, "height_px": 480, "px_per_deg": 3.0, "scale": 0.3}
+    rig.cmd(type="screen_report", role=Role.PARTICIPANT, targets_visible=False, **screen)
+    res = rig.cmd(type="start_block", index=1, ok=False)
+    assert "does not show every target" in res.message
+    rig.cmd(type="screen_report", role=Role.PARTICIPANT, targets_visible=True, **screen)
+    rig.cmd(type="start_block", index=1)
+    rig.cmd(type="ready", role=Role.PARTICIPANT)
+    rig.run_until(lambda: len(rig.rec.of("events", "trial_end")) == 1, 15)
+    sid = rig.runner.session.session_id
+    rig.engine.stop()
+    (first, *_) = DataRoot(rig.engine.data_root.path).open_session(sid).trials()
+    assert first.measures["screen"] == {**screen, "targets_visible": True}
