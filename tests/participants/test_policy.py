@@ -101,7 +101,9 @@ def test_impedance_adaptation_when_pushing_fails(strategy, rises: bool) -> None:
 @pytest.mark.slow
 def test_ideal_decoder_reaches_the_protocol_targets(paper: Protocol) -> None:
     """Cursor = the virtual wrist's true angle, the policy in the loop at 1 ms with the
-    ReachingTask of the paper protocol's free-space block (40 trials).
+    ReachingTask and the schedule of the paper protocol's free-space block, each of its
+    4 targets 3 times (12 trials, 84 s simulated; the block's 40 trials took 3.4x that
+    for more draws of the same per-trial behaviour).
 
     Issue 4 asks >= 95 % success; "plausible" near misses and times are taken as: mean
     near misses <= 1 per trial, none above 5, every success within 3.3-10 s of target
@@ -109,7 +111,7 @@ def test_ideal_decoder_reaches_the_protocol_targets(paper: Protocol) -> None:
     movement)."""
     cfg = reaching_config(paper)
     block = next(b for b in paper.blocks if b.kind == "free_space")
-    order = make_schedule(paper.targets_deg, 10, block.order_seed, order=block.order)
+    order = make_schedule(paper.targets_deg, 3, block.order_seed, order=block.order)
     clock = [0.0]
     task = ReachingTask(cfg)
     src = VirtualParticipantSource(
@@ -134,9 +136,10 @@ def test_ideal_decoder_reaches_the_protocol_targets(paper: Protocol) -> None:
             for ev in task.step(clock[0], cursor[0]):
                 if ev.kind in ("success", "timeout"):
                     outcomes.append((ev.kind, ev.elapsed_s, ev.near_misses))
-    assert len(outcomes) == 40
+    assert len(outcomes) == len(order) == 12
     ok = [o for o in outcomes if o[0] == "success"]
-    assert len(ok) >= 38
+    # >= 95 %: of 12 trials that is every one (38 of the block's 40 allowed 2 misses).
+    assert len(ok) >= math.ceil(0.95 * len(order))
     near = [o[2] for o in outcomes]
     assert np.mean(near) <= 1.0 and max(near) <= 5
     assert all(3.3 <= o[1] <= 10.0 for o in ok)
