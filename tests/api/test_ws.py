@@ -209,3 +209,22 @@ def test_the_participant_page_acknowledges_the_task_for_its_own_session(env: Env
         ws.send_json({"type": "task_shown", "id": "o1", "trial": 2})
         err = _until(ws, lambda m: m["type"] == "error")
     assert err["code"] == "forbidden" and len(env.engine.handled) == 1
+
+
+def test_the_participant_page_reports_its_screen(env: Env) -> None:
+    env.engine.open("S1")
+    p = env.participant_link()
+    screen = {"width_px": 1280, "height_px": 720, "px_per_deg": 7.0, "scale": 0.7}
+    with env.client.websocket_connect(f"/ws/participant/{p.token}", headers=ORIGIN) as ws:
+        ws.receive_json()
+        ws.send_json({"type": "screen", **screen, "targets_visible": True})
+        ws.send_json({"type": "screen", **screen, "scale": -1, "targets_visible": True})
+        err = _until(ws, lambda m: m["type"] == "error")
+    assert err["code"] == "invalid" and "scale" in err["message"]
+    ((cmd, role),) = env.engine.handled
+    assert (cmd.type, cmd.session_id, role, cmd.scale) == (
+        "screen_report",
+        "S1",
+        "participant",
+        0.7,
+    )
