@@ -102,6 +102,19 @@ export function onProgress(p) {
     updateBars(p.rms, p.flags);
     $("signal-note").textContent = S.phase === "signal_check"
       ? `signal check · ${fmtNum(p.remaining_s, 0)} s left` : "EMG RMS per channel";
+  } else if (p.kind === "report") {
+    // The analysis runs on the server; its status stays visible until it ends.
+    const link = /** @type {HTMLAnchorElement} */ ($("report-link"));
+    if (p.state === "done" && p.url) {
+      link.href = p.url;
+      link.hidden = false;
+      message("export-msg", "Report ready: it opens in a new tab.", "ok");
+    } else if (p.state === "failed") {
+      message("export-msg", `Report failed: ${p.error || "see the server log"}`, "bad");
+    } else {
+      $("export-msg").textContent = `Building the report… ${p.message || ""}`;
+      $("export-msg").className = "message";
+    }
   } else if (p.kind === "block") {
     if (p.waiting_for === "participant") $("p-block").querySelector("[data-text]").textContent = "waiting for the participant";
   }

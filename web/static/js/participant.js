@@ -74,6 +74,7 @@ const L = {
   connected: false,
   /** @type {number | undefined} last trial index acknowledged with task_shown */
   ackedTrial: undefined,
+  ackedAt: -Infinity, // performance.now() of the last task_shown sent
 };
 
 function keep(f) {
@@ -100,6 +101,7 @@ function onFrame(f) {
   L.cur = k;
   if (f.phase) setPhase(f.phase);
   updateOverlay(); // instructions change within a phase (calibration, acquisition)
+  if (f.awaiting_task_shown) ackTask();
 }
 
 function lerp(a, b, u) {
@@ -220,15 +222,21 @@ function onSession(s) {
 
 // ---------------------------------------------------------------- acknowledgements
 
-/** Tell the server the task is on screen, once per trial index (see the header). */
+/** Tell the server the task is on screen (see the header): once per trial index, and
+ * again (at most once a second) while the server says it still waits for it. */
 function ackTask() {
   const s = L.session || {};
   const n = s.trial_index;
   const onScreen = L.connected && L.phase === "block" && !s.awaiting_ready
     && document.visibilityState === "visible" && !L.questionnaireUrl;
-  if (!onScreen || typeof n !== "number" || L.ackedTrial === n) return;
-  if (!live.isOpen) return;
+  if (!onScreen || typeof n !== "number" || !live.isOpen) return;
+  const f = L.frame || {};
+  const awaiting = f.awaiting_task_shown ?? (s.activity && s.activity.awaiting_task_shown);
+  const now = performance.now();
+  if (awaiting === false) return;
+  if (awaiting === true ? now - L.ackedAt < 1000 : L.ackedTrial === n) return;
   L.ackedTrial = n;
+  L.ackedAt = now;
   // The runtime's participant command task_shown (trial_index 0-based, as in the session
   // payload); a refusal (stale index) needs no action: the next session message retries.
   live.command({ type: "task_shown", trial_index: n }).then((r) => {

@@ -69,6 +69,11 @@ const live = new LiveSocket(`/ws/participant/${token}`, {
   message(topic, data) {
     if (topic === "session") onSession(data);
     else if (topic === "events" && data && data.kind === "questionnaire_skipped") close("skipped");
+    else if (topic === "events" && data && data.kind === "questionnaire_closed"
+      && (data.questionnaire ?? mine.id) === mine.id && (data.occasion ?? mine.occasion) === mine.occasion) {
+      // The one event both sides act on (answered, declined or skipped).
+      close(data.outcome === "skipped" ? "skipped" : "elsewhere");
+    }
   },
 });
 live.connect();
