@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from server.runtime._calls import EngineCall, StopCall, apply
 from server.runtime._loop import try_realtime
 from server.runtime.payloads import Payload
 
@@ -101,10 +102,10 @@ def child_main(
     conn.send(("ok", None))
     while True:
         try:
-            name, args = conn.recv()
+            call: EngineCall = conn.recv()
         except (EOFError, OSError):
-            name, args = "stop", ()
-        if name == "stop":
+            call = StopCall()  # the web server is gone: stop cleanly
+        if isinstance(call, StopCall):
             try:
                 engine.stop()
             finally:
@@ -112,16 +113,6 @@ def child_main(
                 conn.send(("ok", None))
             return
         try:
-            if name == "call":  # a function "module:function"(engine, *args), for tools
-                func, *rest = args
-                result = _resolve(func)(engine, *rest)
-            elif name == "handle":
-                from server.runtime.commands import parse_command
-
-                cmd, role = args
-                result = engine.handle(parse_command(cmd), role).model_dump(mode="json")
-            else:
-                result = getattr(engine, name)(*args)
-            conn.send(("ok", result))
+            conn.send(("ok", apply(engine, call)))
         except Exception as exc:
             conn.send(("error", type(exc).__name__, str(exc)))

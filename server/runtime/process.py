@@ -36,6 +36,18 @@ import msgspec
 
 from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._activity import QuestionnaireClosedError
+from server.runtime._calls import (
+    EngineCall,
+    HandleCall,
+    QuestionnaireAnsweredCall,
+    SessionsCall,
+    SnapshotCall,
+    StatsCall,
+    StopCall,
+    StoreAnswersCall,
+    ToolCall,
+    VirtualInputCall,
+)
 from server.runtime._config import EngineConfig
 from server.runtime._engine_child import SCENE_TOPIC, child_main, default_engine
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
@@ -145,7 +157,7 @@ class EngineProcess:
         self._stopping = True
         try:
             if self._proc.is_alive():
-                self._call("stop")
+                self._call(StopCall())
         except EngineProcessError:
             pass
         self._proc.join(10.0)
@@ -329,12 +341,12 @@ class EngineProcess:
             raise OSError(message)
         raise EngineProcessError(f"{kind}: {message}")
 
-    def _call(self, name: str, *args: Any) -> Any:
+    def _call(self, call: EngineCall) -> Any:
         with self._lock:
             if self._proc is None or not self._proc.is_alive() or self._conn is None:
                 raise EngineProcessError("the engine process is not running")
             try:
-                self._conn.send((name, args))
+                self._conn.send(call)
             except (OSError, ValueError) as exc:
                 raise EngineProcessError(f"the engine process is gone: {exc}") from None
             return self._reply()
@@ -343,10 +355,12 @@ class EngineProcess:
         if not is_allowed(role, command.type):  # refused here, without a round trip
             return CommandResult(ok=False, message=f"role {role!s} may not send {command.type}")
         try:
-            out = self._call("handle", command.model_dump(mode="json"), str(Role(role).value))
+            out = self._call(HandleCall(command, Role(role)))
         except (EngineProcessError, ValueError, OSError) as exc:
             return CommandResult(ok=False, message=str(exc))
-        result = CommandResult(**out)
+        if not isinstance(out, CommandResult):
+            return CommandResult(ok=False, message=f"the engine answered {type(out).__name__}")
+        result = out
         sid = result.data.get("session_id") if result.ok and result.data else None
         if isinstance(sid, str):
             self.open_session_id = sid
@@ -359,7 +373,7 @@ class EngineProcess:
         if not self.running:
             return down
         try:
-            snap = self._call("snapshot", session_id)
+            snap = self._call(SnapshotCall(session_id))
         except EngineProcessError:  # died during the call: the watcher reports it
             return down
         if not isinstance(snap, Snapshot):
@@ -379,7 +393,7 @@ class EngineProcess:
                 )
                 for info in DataRoot(self.data_root_path).list_sessions()
             ]
-        return [SessionSummary.model_validate(s) for s in self._call("sessions")]
+        return [SessionSummary.model_validate(s) for s in self._call(SessionsCall())]
 
     def virtual_input(
         self, session_id: str, msg: VirtualEmgInput | Mapping[str, object] | str | bytes
@@ -387,18 +401,18 @@ class EngineProcess:
         data = msg.model_dump() if isinstance(msg, VirtualEmgInput) else msg
         if isinstance(data, Mapping):
             data = dict(data)
-        return bool(self._call("virtual_input", session_id, data))
+        return bool(self._call(VirtualInputCall(session_id, data)))
 
     def store_answers(self, session_id: str, answers: Sequence[Answer]) -> int:
         """``Engine.store_answers`` in the engine process (its writer owns the open
         session); ``DuplicateAnswerError`` and ``OSError`` come back as themselves."""
-        return int(self._call("store_answers", session_id, list(answers)))
+        return int(self._call(StoreAnswersCall(session_id, tuple(answers))))
 
     def questionnaire_answered(
         self, session_id: str, questionnaire: str, occasion: int | None = None
     ) -> CommandResult:
         try:
-            out = self._call("questionnaire_answered", session_id, questionnaire, occasion)
+            out = self._call(QuestionnaireAnsweredCall(session_id, questionnaire, occasion))
         except EngineProcessError as exc:
             return CommandResult(ok=False, message=str(exc))
         return out if isinstance(out, CommandResult) else CommandResult(**out)
@@ -412,7 +426,7 @@ class EngineProcess:
         }
         if not self.running:
             return {"loop": {}, "health": self.down_health(), **own}
-        out = self._call("stats")
+        out = self._call(StatsCall())
         if isinstance(out.get("health"), dict):
             out["health"] = {**out["health"], **self._process_facts()}
         return {**out, **own}
@@ -420,4 +434,4 @@ class EngineProcess:
     def call(self, func: str, *args: Any) -> Any:
         """Run ``func(engine, *args)`` in the engine process (``"module:function"``; the
         module must be importable there). For tools such as the benchmark."""
-        return self._call("call", func, *args)
+        return self._call(ToolCall(func, args))
