@@ -199,6 +199,8 @@ def test_block_run_by_a_virtual_participant_through_the_server(tmp_path) -> None
             await clin.command(type="start_block", index=0, session_id=sid)
             await clin.wait(lambda: vp.session.get("phase") == "instructions", 5)
             await pws.send(json.dumps({"type": "command", "id": "r", "command": {"type": "ready"}}))
+            # The page then shows the task and says so: only now may the first trial start.
+            await pws.send(json.dumps({"type": "task_shown", "id": "t", "trial": 0}))
             await clin.wait(lambda: clin.saw("trial_end", 2), 40)
             await clin.wait(lambda: clin.phase == "questionnaire", 5)
             # The participant is told on its own websocket (the clinician's frames keep
