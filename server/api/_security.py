@@ -61,12 +61,19 @@ def sign(secret: bytes, purpose: str, value: str) -> str:
 def check_signature(secret: bytes, purpose: str, value: str, signature: object) -> bool:
     if not isinstance(signature, str) or len(signature) != 64:
         return False
-    return hmac.compare_digest(sign(secret, purpose, value), signature)
+    return tokens_equal(sign(secret, purpose, value), signature)
 
 
 def tokens_equal(a: object, b: object) -> bool:
-    """Constant-time comparison of two token strings (False unless both are str)."""
-    return isinstance(a, str) and isinstance(b, str) and hmac.compare_digest(a, b)
+    """Constant-time comparison of two token strings (False unless both are str).
+
+    Compared as UTF-8 bytes: ``compare_digest`` raises TypeError for a str with
+    non-ASCII characters, which a forged field or header can hold (was a 500)."""
+    if not isinstance(a, str) or not isinstance(b, str):
+        return False
+    return hmac.compare_digest(
+        a.encode("utf-8", "surrogatepass"), b.encode("utf-8", "surrogatepass")
+    )
 
 
 def _headers_for(path: str) -> list[tuple[bytes, bytes]]:
