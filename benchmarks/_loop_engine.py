@@ -121,6 +121,7 @@ def _start_block(engine: Any) -> None:
         s.models.update({"M": _untrained_m_model()})
     cmd(type="start_block", index=1)
     cmd(role=Role.PARTICIPANT, type="ready")
+    cmd(role=Role.PARTICIPANT, type="task_shown")  # as the task page does: trials start
 
 
 def _summary(engine: Any) -> dict[str, Any]:
