@@ -51,7 +51,7 @@ def make_engine(config: Any, data_root: Any, publisher: Any, scene: Any = None) 
 
 
 def _reset(engine: Any) -> None:
-    with engine._lock:
+    with engine.exclusive():
         engine.ticker.slow_ticks.clear()
         engine.loop.reset_stats()
         engine.runner.session.frontend.read_compute.reset()
@@ -116,7 +116,7 @@ def _start_block(engine: Any) -> None:
     cmd(type="create_session", participant_code="BENCH", protocol="demo.toml")
     cmd(type="select_source", kind="synthetic", settings={"period_s": 4.0, "level": 0.5})
     s = engine.runner.session
-    with engine._lock:
+    with engine.exclusive():
         s.normalizer = Normalizer(max_per_channel=(25.0,) * 8)
         s.models.update({"M": _untrained_m_model()})
     cmd(type="start_block", index=1)

@@ -25,9 +25,14 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from server.runtime.ports import ProgressCallback
+from server.runtime.ports import EngineAPI, ProgressCallback, Publisher, Scene
+
+if TYPE_CHECKING:  # the runtime's engine is imported where it is built
+    from server.api._settings import Settings
+    from server.runtime import Engine, EngineConfig
+    from server.storage import DataRoot
 
 _log = logging.getLogger(__name__)
 
@@ -89,7 +94,9 @@ def engine_seams() -> dict[str, Any]:
     return seams
 
 
-def process_engine(config: Any, data_root: Any, publisher: Any, scene: Any) -> Any:
+def process_engine(
+    config: EngineConfig, data_root: Path, publisher: Publisher, scene: Scene | None
+) -> Engine:
     """The factory of the engine process (runs there): the Engine with every seam; the
     trainer runs in a process of its own, so training never takes the loop's GIL."""
     from server.runtime import Engine, ProcessTrainer
@@ -127,7 +134,9 @@ def pin_this_process(cpus: Sequence[int]) -> bool:
     return True
 
 
-def default_engine(settings: Any, data_root: Any, hub: Any, scene: Any) -> Any:
+def default_engine(
+    settings: Settings, data_root: DataRoot, hub: Publisher, scene: Scene | None
+) -> EngineAPI:
     """The engine of ``serve`` (real clock, the hub as publisher, the 3D scene, all seams),
     in its own process or in this one as ``settings.engine_mode`` says."""
     from server.runtime import Engine, EngineProcess

@@ -13,14 +13,24 @@ import os
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from server.runtime._calls import EngineCall, StopCall, apply
 from server.runtime._loop import try_realtime
 from server.runtime.payloads import Payload
 
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
+    from multiprocessing.queues import Queue
+
+    from server.runtime._config import EngineConfig
+    from server.runtime.engine import Engine
+    from server.runtime.ports import Publisher, Scene
+
 _log = logging.getLogger(__name__)
 SCENE_TOPIC = "_scene"  # queue items for the observers' 3D view, not the publisher
+# (topic, payload) from the engine to the relay; (None, None) ends the relay
+ItemQueue: TypeAlias = "Queue[tuple[str | None, object]]"
 
 
 def _resolve(path: str) -> Any:
@@ -30,7 +40,13 @@ def _resolve(path: str) -> Any:
     return getattr(importlib.import_module(module), name)
 
 
-def default_engine(config: Any, data_root: Any, publisher: Any, scene: Any, **kwargs: Any) -> Any:
+def default_engine(
+    config: EngineConfig,
+    data_root: Path,
+    publisher: Publisher,
+    scene: Scene | None,
+    **kwargs: Any,  # Engine's keyword seams (controller_factory, trainer, ...)
+) -> Engine:
     """The plain Engine on the real clock (no controller factory or trainer wired)."""
     from server.runtime.engine import Engine
 
@@ -38,7 +54,7 @@ def default_engine(config: Any, data_root: Any, publisher: Any, scene: Any, **kw
 
 
 class _QueuePublisher:
-    def __init__(self, q: Any, topic_prefix: str = "") -> None:
+    def __init__(self, q: ItemQueue, topic_prefix: str = "") -> None:
         self.q = q
         self.errors = 0
 
@@ -50,11 +66,14 @@ class _QueuePublisher:
 
 
 class _QueueScene:
-    def __init__(self, q: Any) -> None:
+    def __init__(self, q: ItemQueue) -> None:
         self.q = q
 
-    def update(self, **payload: Any) -> None:
-        self.q.put_nowait((SCENE_TOPIC, payload))
+    def update(
+        self, q_f_rad: float, q_r_rad: float, tau_ext_nm: float, target_rad: float | None
+    ) -> None:
+        pose = {"q_f_rad": q_f_rad, "q_r_rad": q_r_rad, "tau_ext_nm": tau_ext_nm}
+        self.q.put_nowait((SCENE_TOPIC, {**pose, "target_rad": target_rad}))
 
 
 def _pin(cpus: Sequence[int] | None) -> None:
@@ -67,7 +86,7 @@ def _pin(cpus: Sequence[int] | None) -> None:
         _log.warning("could not pin the engine process to CPUs %s: %s", list(cpus), exc)
 
 
-def record_restart(engine: Any, info: dict[str, Any]) -> None:
+def record_restart(engine: Engine, info: dict[str, Any]) -> None:
     """Store in the reopened session that the engine was restarted, and why (runs in the
     new engine process through ``EngineProcess.call``)."""
     runner = engine.runner
@@ -76,7 +95,12 @@ def record_restart(engine: Any, info: dict[str, Any]) -> None:
 
 
 def child_main(
-    conn: Any, q: Any, factory: str, config: Any, data_root: str, kw: dict[str, Any]
+    conn: Connection,
+    q: ItemQueue,
+    factory: str,
+    config: EngineConfig,
+    data_root: str,
+    kw: dict[str, Any],
 ) -> None:
     """Entry point of the engine process: build, start, serve calls until "stop"."""
     try:

@@ -15,9 +15,10 @@ Thread model (docs/runtime.md):
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any, assert_never
@@ -27,6 +28,7 @@ from pydantic import JsonValue
 
 from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._act_questionnaire import DeclinedBy
+from server.runtime._act_training import DatasetBuilder
 from server.runtime._activity import CommandRefusedError, QuestionnaireClosedError
 from server.runtime._allowed import AllowedCommand, SessionFacts, allowed_commands, refusal
 from server.runtime._answers import (
@@ -108,15 +110,15 @@ class Engine:
 
     def __init__(
         self,
-        config: Any,
-        data_root: Any,
+        config: object,
+        data_root: DataRoot | Path | str,
         publisher: Publisher,
         clock: Clock | None = None,
         scene: Scene | None = None,
         *,
         controller_factory: ControllerFactory | None = None,
         trainer: Trainer | None = None,
-        dataset_builder: Any = None,
+        dataset_builder: DatasetBuilder | None = None,
         source_factory: SourceFactory | None = None,
         reporter: Reporter | None = None,
     ) -> None:
@@ -210,6 +212,13 @@ class Engine:
     def run_for(self, seconds: float) -> None:
         """Run ticks for ``seconds`` of loop time in the calling thread."""
         self.loop.run(max(1, round(seconds * self.config.tick_hz)))
+
+    @contextlib.contextmanager
+    def exclusive(self) -> Iterator[None]:
+        """Hold the live-state lock: no tick runs meanwhile (for tools and tests that
+        read or reset the live state directly; keep it short, the loop waits)."""
+        with self._lock:
+            yield
 
     # ----- the tick ---------------------------------------------------------------------
 

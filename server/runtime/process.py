@@ -48,6 +48,7 @@ from server.runtime._calls import (
     ToolCall,
     VirtualInputCall,
 )
+from server.runtime._clock import Clock
 from server.runtime._config import EngineConfig
 from server.runtime._engine_child import SCENE_TOPIC, child_main, default_engine
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
@@ -72,10 +73,10 @@ class EngineProcess:
 
     def __init__(
         self,
-        config: Any,
-        data_root: Any,
+        config: object,
+        data_root: DataRoot | Path | str,
         publisher: Publisher,
-        clock: Any = None,
+        clock: Clock | None = None,
         scene: Scene | None = None,
         *,
         factory: str = "server.runtime.process:default_engine",
@@ -85,8 +86,8 @@ class EngineProcess:
         if clock is not None:
             raise ValueError("clock: the engine process always runs on the real clock")
         self.config = EngineConfig.from_settings(config)
-        root = getattr(data_root, "path", data_root)
-        self.data_root_path = Path(root).resolve()
+        root = data_root.path if isinstance(data_root, DataRoot) else Path(data_root)
+        self.data_root_path = root.resolve()
         self.publisher = publisher
         self.scene = scene
         self.factory = factory

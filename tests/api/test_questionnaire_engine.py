@@ -40,7 +40,7 @@ class Live:
         runner = self.engine.runner
         plan = runner.session.plan
         self.step = next(p for p in plan if isinstance(p, QuestionnaireStep))
-        with self.engine._lock:  # as if the steps before it had run
+        with self.engine.exclusive():  # as if the steps before it had run
             runner.session.steps_done.update(p.index for p in plan if p.index < self.step.index)
         res = self.engine.handle(parse_command({"type": "next_step"}), Role.CLINICIAN)
         assert res.ok and self.engine.runner.phase == "questionnaire", res.message
@@ -112,7 +112,10 @@ def test_the_clinician_skips_through_the_commands_route(live: Live) -> None:
     (ev,) = live.stored().events("questionnaire_skipped")
     assert (ev.payload["by"], ev.payload["reason"]) == ("clinician", "no time left")
     again = live.client.post("/api/commands", json=cmd, headers={"X-CSRF-Token": csrf})
-    assert again.status_code == 409 and "no questionnaire is waiting" in again.json()["message"].lower()
+    assert (
+        again.status_code == 409
+        and "no questionnaire is waiting" in again.json()["message"].lower()
+    )
 
 
 def test_answers_sent_after_a_skip_are_refused_in_words_and_not_stored(live: Live) -> None:
