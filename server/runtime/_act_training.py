@@ -29,6 +29,11 @@ _log = logging.getLogger(__name__)
 DatasetBuilder = Callable[[LiveSession], Any]
 
 
+def _finite_dict(obj: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = _finite(obj)
+    return out
+
+
 def _finite(obj: Any) -> Any:
     """``obj`` with non-finite floats replaced by None (strict JSON in storage)."""
     if isinstance(obj, float):
@@ -93,7 +98,7 @@ def training_result(model: Any, duration_s: float, last: dict[str, Any]) -> dict
     if isinstance(val, int | float) and isinstance(trivial, int | float) and trivial > 0:
         out["better_than_trivial"] = bool(val < trivial)
         out["rmse_ratio_to_trivial"] = float(val / trivial)
-    return _finite(out)
+    return _finite_dict(out)
 
 
 class Training(Activity):
@@ -142,7 +147,6 @@ class Training(Activity):
         as running with its elapsed time only."""
         last = dict(self._last)
         max_ev = last.get("max_evaluations")
-        counted = isinstance(max_ev, int) and max_ev > 1
         info: dict[str, Any] = {
             **last,
             "method": self.method,
@@ -150,14 +154,14 @@ class Training(Activity):
             "elapsed_s": t - self._t0,
             "stage": "evaluating" if last else "preparing the training data",
         }
-        if not counted:
+        if not isinstance(max_ev, int) or max_ev <= 1:  # no counted evaluations
             info.update(max_evaluations=None, evaluations=None, eta_s=None, stage="fitting")
-            return _finite(info)
+            return _finite_dict(info)
         rate = self._rate.per_s()
         info["evaluations_per_s"] = rate
         if rate is not None and rate > 0:
             info["eta_s"] = max(0.0, (max_ev - int(last.get("evaluations") or 0)) / rate)
-        return _finite(info)
+        return _finite_dict(info)
 
     def _finish(self, t_s: float, session: LiveSession) -> None:
         out = self.job.outcome
