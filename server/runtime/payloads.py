@@ -243,7 +243,8 @@ class SessionInfo(Payload, kw_only=True):
     block_index: Annotated[int | None, STAFF] = None
     plan: Annotated[list[JsonDict], STAFF] = []
     steps_done: Annotated[list[int], STAFF] = []
-    allowed_commands: Annotated[list[JsonDict], STAFF] = []
+    # None: not part of this message (the dashboard keeps its buttons as they are)
+    allowed_commands: Annotated[list[JsonDict] | None, STAFF] = None
 
 
 def session_info(describe: Mapping[str, object]) -> SessionInfo:

@@ -183,3 +183,14 @@ def test_json_is_strict() -> None:
     assert doc["q_f_deg"] is None
     mixed = {"a": np.float64(1.5), "b": np.arange(3), "c": math.inf, "d": np.int64(4)}
     assert json.loads(encode_json(mixed)) == {"a": 1.5, "b": [0, 1, 2], "c": None, "d": 4}
+
+
+def test_wire_keeps_the_names_the_pages_read() -> None:
+    wire = _frame().to_wire()
+    for key in ("t_s", "phase", "q_f_deg", "q_r_deg", "target_deg", "cue_deg", "k_nm_rad"):
+        assert key in wire  # web/static/js reads these names
+    # A session message without the command list leaves the dashboard's buttons alone
+    # (null, not an empty list that would disable every button).
+    assert (
+        session_info({"session_id": "S1", "phase": "ready"}).to_wire()["allowed_commands"] is None
+    )
