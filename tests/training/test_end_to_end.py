@@ -1,5 +1,6 @@
-"""Slow end to end: a larger tiny dataset, export, train M (200 evaluations) and B from the
-export, evaluate both from the session folder, figures."""
+"""Slow end to end: a larger tiny dataset, export, train M (60 evaluations: enough for the
+annealer to improve on its start, which is all the test asks of M) and B from the export,
+evaluate both from the session folder, figures."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ def test_end_to_end_from_an_export(tmp_path: Path, capsys) -> None:
     export_session(session, "parquet", export)
     m, b = tmp_path / "m.json", tmp_path / "b.json"
     common = ["--dataset", str(export), "--bounds", str(BOUNDS), "--quiet"]
-    assert main(["train", *common, "--method", "M", "--evaluations", "200", "--out", str(m)]) == 0
+    assert main(["train", *common, "--method", "M", "--evaluations", "60", "--out", str(m)]) == 0
     assert main(["train", *common, "--method", "B", "--out", str(b)]) == 0
     summary = tmp_path / "s.json"
     rc = main(["evaluate", "--model", str(m), "--model", str(b), "--dataset", str(session),
