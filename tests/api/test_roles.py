@@ -128,6 +128,13 @@ COMMAND_BODIES: dict[str, dict[str, Any]] = {
     "select_source": {"kind": "keyboard"},
     "train": {"method": "M"},
     "start_block": {"index": 0},
+    "screen_report": {
+        "width_px": 1280,
+        "height_px": 800,
+        "px_per_deg": 7.0,
+        "scale": 0.7,
+        "targets_visible": True,
+    },
 }
 
 
@@ -170,7 +177,7 @@ def test_command_matrix_follows_the_runtime_table(env: Env) -> None:
     assert set(got_o.values()) == {"forbidden"}  # observers send nothing
     handled = [(c.type, r) for c, r in env.engine.handled]
     by_participant = sorted(t for t, r in handled if r == "participant")
-    assert by_participant == ["decline_questionnaire", "ready"]
+    assert by_participant == ["decline_questionnaire", "ready", "screen_report", "task_shown"]
 
 
 def test_participant_commands_act_on_its_own_session_only(env: Env) -> None:

@@ -12,7 +12,7 @@ from typing import Any
 import pytest
 
 from server.api import Hub
-from server.runtime import EngineProcess, Role, parse_command
+from server.runtime import EngineProcess, QuestionnaireClosedError, Role, parse_command
 from server.storage import Answer, DataRoot, DuplicateAnswerError
 from tests.runtime.conftest import PROTOCOLS
 
@@ -57,10 +57,16 @@ def test_engine_process_round_trip(tmp_path: Path) -> None:
                    "2025-01-01T10:01:00+00:00")
             for i in range(2)
         ]  # fmt: skip
+        # No form is open in the open session: refused, and the refusal crosses the
+        # process boundary as itself (nothing stored).
+        with pytest.raises(QuestionnaireClosedError):
+            ep.store_answers(sid, answers)
+        other = ep.handle(parse_command({**create, "participant_code": "P2"}), Role.CLINICIAN)
+        assert other.ok, other.message  # sid is closed now: a short-lived writer stores
         assert ep.store_answers(sid, answers) == 2
         with pytest.raises(DuplicateAnswerError):
             ep.store_answers(sid, answers)
-        assert [s.session_id for s in ep.sessions()] == [sid]
+        assert sid in [s.session_id for s in ep.sessions()]
         assert ep.stats()["loop"]["ticks"] > 0
     finally:
         ep.stop()
