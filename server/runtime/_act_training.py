@@ -200,6 +200,8 @@ class Training(Activity):
         if isinstance(tau, int | float) and tau > 0:
             session.tau_f_max_nm[self.method] = float(tau)
         result = training_result(model, out.duration_s, self._last)
+        # the tracking figure, rendered by the web server on request (api/_routes_figures)
+        result["tracking_figure"] = f"/api/sessions/{session.session_id}/training/{self.method}.png"
         session.results[f"training-{self.method}"] = {"title": f"Training {self.method}", **result}
         session.emit(
             "training_done",
