@@ -138,15 +138,28 @@ class SessionBuilder:
         nm = 0
         ts: list[float] = []
         qs: list[float] = []
+        # The cursor after onset, evaluated once for the whole window (one numpy call per
+        # sample made the builder the slowest part of the analysis tests); the same times
+        # t0 + k * DT_S - onset as sample by sample.
+        traj = np.empty(0)
+        k_on = 0
         k = 0
         while end is None or ts[-1] < end + tail_s - 1e-9:
             t = t0 + k * DT_S
             k += 1
-            q = 0.0 if onset is None else float(cursor(kind, np.array([t - onset]), target)[0])
+            if onset is None:
+                q = 0.0
+            else:
+                i = k - 1 - k_on  # this sample's index from onset
+                assert i < traj.shape[0], "trial longer than timeout + tail"
+                q = float(traj[i])
             if end is None:
                 for ev in task.step(t, q):
                     if isinstance(ev, TargetShown):
                         onset = t
+                        k_on = k - 1
+                        n = round((self.protocol.task.timeout_s + tail_s) / DT_S) + 10
+                        traj = cursor(kind, (t0 + np.arange(k_on, k_on + n) * DT_S) - onset, target)
                         self.writer.append_event(
                             "target_shown", t, block_index=block_index, trial_index=trial_index
                         )
