@@ -39,7 +39,10 @@ test-min: $(STAMP)
 	rm -rf $(MIN_VENV)
 	$(BIN)/uv venv --quiet --python $(BIN)/python $(MIN_VENV)
 	$(BIN)/uv pip install --quiet --python $(MIN_VENV)/bin/python --resolution lowest-direct -e '.[test]'
-	$(MIN_VENV)/bin/python -m pytest -q -ra -n 2 --dist loadfile -p no:cacheprovider $(MIN_TESTS)
+	# numba's on-disk cache lives beside the sources: a cache of its own, so the two
+	# numba versions do not recompile each other's kernels.
+	NUMBA_CACHE_DIR=$(MIN_VENV)/numba-cache $(MIN_VENV)/bin/python -m pytest -q -ra -n 2 \
+		--dist loadfile -p no:cacheprovider $(MIN_TESTS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check server tests benchmarks
