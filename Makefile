@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
-SERIAL_TESTS := tests/api/test_fuzz.py tests/web/test_browser.py tests/viz/test_browser.py
+SERIAL_TESTS := tests/api/test_fuzz.py tests/web tests/viz/test_browser.py
 
 # The core tests against the declared minimum versions: uv installs every direct
 # dependency at the lowest version pyproject.toml allows (--resolution lowest-direct)
