@@ -2,8 +2,10 @@
 
 Each export runs in a fresh child process that reports its peak resident set
 (``VmHWM``: every allocator counts, numpy, Arrow and SQLite alike; unlike
-``ru_maxrss`` it does not include the parent's size at fork). A session 100x
-larger must not raise the peak by more than a quarter of its data.
+``ru_maxrss`` it does not include the parent's size at fork). A session 5x larger
+must not raise the peak by more than a quarter of its data. Both sessions span several
+export batches (16 384 rows), so the batch buffers are in both peaks and the difference
+is what grows with the size (an export holding a stream would add 4/5 of the data).
 """
 
 from __future__ import annotations
@@ -53,9 +55,11 @@ def _peak_bytes(store: SessionStore, out: Path) -> int:
 def test_export_peak_memory_does_not_scale_with_session_size(tmp_path: Path) -> None:
     root = DataRoot(tmp_path / "sessions")
     root.add_participant("M01")
-    rows = 400_000
+    # 200 000 and 40 000 rows (was 400 000 and 4 000: a small session under one batch put
+    # the ~12 MB of batch buffers into the difference, against a 17 MB bound).
+    rows = 200_000
     data_bytes = rows * (len(root.create_session("probe", "M01").streams["state"].names) + 1) * 8
-    small = _peak_bytes(_session(root, "small", 4_000), tmp_path / "small")
+    small = _peak_bytes(_session(root, "small", rows // 5), tmp_path / "small")
     big = _peak_bytes(_session(root, "big", rows), tmp_path / "big")
     assert (tmp_path / "big" / "csv" / "state.csv").stat().st_size > data_bytes  # all written
     print(
