@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from server.analysis import analyze
+from server.analysis import AnalysisConfig, analyze
 from server.demo import AMPUTEE_PROTOCOL_FILE, PROTOCOL_FILE, DemoConfig, DemoPaths, run_demo
 from server.metrics import MEASURES
 from server.protocol import load_protocol
@@ -82,8 +82,13 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> dict:
     killed = proc.returncode == -signal.SIGKILL
     root = DataRoot(out, create=False)
     sessions = {s.participant_code: s.session_id for s in root.list_sessions()}
+    # One process: the pool of the analysis (two spawned workers importing the whole
+    # server) is exercised by the continued demo's own analysis below.
     interim = analyze(
-        [out / sid for sid in sessions.values()], out / "interim", session_reports=False
+        [out / sid for sid in sessions.values()],
+        out / "interim",
+        config=AnalysisConfig(workers=1),
+        session_reports=False,
     )
     result = run_demo(tiny_config(out, workers=2), say=lambda s: None)
     events = {o.code: len(root.open_session(o.session_id).events()) for o in result.participants}
