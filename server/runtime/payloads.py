@@ -90,7 +90,8 @@ class Payload(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
         """The participant-visible fields (None: the participant gets nothing of it)."""
         if self.audience is not PARTICIPANT:
             return None
-        wire: JsonDict = msgspec.to_builtins(self)  # one conversion; nested payloads below
+        # one conversion (numpy values as numbers); nested payloads below
+        wire: JsonDict = msgspec.to_builtins(self, enc_hook=_enc_hook)
         out = {name: wire[name] for name in self.participant_fields}
         for name in self.nested_fields:
             out[name] = _shown(getattr(self, name))
@@ -227,7 +228,8 @@ class SessionInfo(Payload, kw_only=True):
     activity: Annotated[ActivityInfo | None, PARTICIPANT] = None
     step_index: Annotated[int | None, PARTICIPANT] = None
     step_kind: Annotated[str | None, PARTICIPANT] = None
-    block_kind: Annotated[str | None, PARTICIPANT] = None
+    # the block's condition: "force_field" would tell the participant the field is on
+    block_kind: Annotated[str | None, STAFF] = None
     instructions: Annotated[str | None, PARTICIPANT] = None
     awaiting_ready: Annotated[bool, PARTICIPANT] = False
     awaiting_task_shown: Annotated[bool | None, PARTICIPANT] = None

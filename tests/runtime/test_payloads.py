@@ -9,13 +9,14 @@ import math
 import re
 import typing
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import msgspec
 import numpy as np
 import pytest
 
 import server.task as task
+from server.runtime import Role
 from server.runtime import payloads as pl
 from server.runtime.payloads import (
     EVENT_KINDS,
@@ -194,3 +195,21 @@ def test_wire_keeps_the_names_the_pages_read() -> None:
     assert (
         session_info({"session_id": "S1", "phase": "ready"}).to_wire()["allowed_commands"] is None
     )
+
+
+def test_a_real_block_tells_the_participant_nothing_of_the_method(rig: Any) -> None:
+    """Everything the engine publishes during a block of method M, as the participant's
+    view derives it: no method, block name, controller state or force-field event."""
+    rig.quick_blocks()
+    rig.cmd(type="start_block", index=0)
+    rig.cmd(type="ready", role=Role.PARTICIPANT)
+    rig.run(2.0)
+    names = [b.name for b in rig.runner.session.protocol.blocks]
+    shown = [(t, p.participant()) for t, p in rig.rec.payloads]
+    frames = [v for t, v in shown if t == "state" and v is not None]
+    assert frames and any(f["q_f_deg"] is not None for f in frames)  # the task is shown
+    text = json.dumps([v for _, v in shown if v is not None])
+    for word in ("method", *names, "q_r_deg", "k_nm_rad", "activations", "field_on", "plan"):
+        assert word not in text, word
+    staff = json.dumps([p.to_wire() for _, p in rig.rec.payloads])
+    assert "method" in staff and names[0] in staff and "k_nm_rad" in staff
