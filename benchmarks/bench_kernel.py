@@ -1,11 +1,17 @@
-"""Framework steps per second: compiled kernel vs readable step, same 60 s input at 1 kHz.
+"""Framework step costs: latency of one trial, throughput of the training's batched use.
 
-    impedance-lab bench kernel [--seconds 60] [--readable-seconds 6]
+    impedance-lab bench kernel [--seconds 60] [--readable-seconds 6] [--trials 18]
+                               [--trial-seconds 8]
 
-The readable path is timed on a shorter prefix (it runs at ~15k steps/s) and
-compared per step; the kernel on the whole input, best of several runs after its
-compilation. Prints ns per step and the ratio last. Goal (issue 2): ratio >= 100
-and <= 300 ns per step.
+- latency: ``simulate_batch`` on one 60 s input at 1 kHz, ns per step (best of
+  ``--repeat`` runs after compilation), against the readable ``simulate`` on a prefix;
+- throughput: the training cost of ``--trials`` trials of ``--trial-seconds`` each (the
+  bench input at different phases, the size of the default training split), ns per
+  trial-step, for each candidate side by side: the sequential kernel (``cost_batch``,
+  one trial after the other), the lock-step kernel (``cost_lockstep``) with several
+  lane counts, and both split into 2 groups on 2 threads (as ``MObjective`` does).
+  Wall and CPU (process) time are printed: on a shared machine the CPU time is the
+  fairer figure. Goals (issues 2 and 16): ratio >= 100x, <= 300 ns per trial-step.
 """
 
 from __future__ import annotations
@@ -23,38 +29,114 @@ def _input(seconds: float) -> np.ndarray:
     return np.column_stack([c - d, c + d])
 
 
+def _trials(n: int, seconds: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n trials of the bench input, each starting at another phase; target = 0.2 sin."""
+    rows = int(seconds / 0.04)
+    full = _input(n * seconds + 60.0)
+    e, q = [], []
+    for k in range(n):
+        off = int(k * 60.0 / 0.04 / max(n, 1)) % max(full.shape[0] - rows, 1)
+        e.append(full[off : off + rows])
+        q.append(0.2 * np.sin(np.arange(rows) * 0.04 + k))
+    start = np.arange(n + 1, dtype=np.int64) * rows
+    return np.ascontiguousarray(np.vstack(e)), np.concatenate(q), start
+
+
+def _best(fn, repeat: int) -> tuple[float, float]:
+    """(best wall, best CPU) seconds of fn() over ``repeat`` runs."""
+    bw = bc = float("inf")
+    for _ in range(repeat):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        bw = min(bw, time.perf_counter() - t0)
+        bc = min(bc, time.process_time() - c0)
+    return bw, bc
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="impedance-lab bench kernel")
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--readable-seconds", type=float, default=6.0)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--trials", type=int, default=18)
+    ap.add_argument("--trial-seconds", type=float, default=8.0)
     args = ap.parse_args(argv)
 
-    from server.intent import build_m_model, simulate
-    from server.kernels import simulate_batch
+    import os
+    from concurrent.futures import ThreadPoolExecutor
 
+    from server.intent import build_m_model, simulate
+    from server.kernels import cost_batch, cost_lockstep, lanes_for, simulate_batch
+
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     model = build_m_model()
     e = _input(args.seconds)
     n = e.shape[0] * 40
     t0 = time.perf_counter()
     simulate_batch(model, e[:2], 40)  # compile (or load the cache)
     print(f"kernel compile/load: {time.perf_counter() - t0:.2f} s")
-    best = float("inf")
-    for _ in range(args.repeat):
-        t0 = time.perf_counter()
-        simulate_batch(model, e, 40)
-        best = min(best, time.perf_counter() - t0)
-    k_ns = best / n * 1e9
+    wall, cpu = _best(lambda: simulate_batch(model, e, 40), args.repeat)
+    k_ns = wall / n * 1e9
     er = e[: int(args.readable_seconds / 0.04)]
     t0 = time.perf_counter()
     simulate(model, er, 40)
     r_ns = (time.perf_counter() - t0) / (er.shape[0] * 40) * 1e9
     print(f"input: {args.seconds:.0f} s at 1 kHz = {n} steps")
-    print(f"kernel:   {k_ns:10.1f} ns/step  ({1e9 / k_ns:12.0f} steps/s), best of {args.repeat}")
-    print(f"readable: {r_ns:10.1f} ns/step  ({1e9 / r_ns:12.0f} steps/s), {er.shape[0] * 40} steps")
-    ok = r_ns / k_ns >= 100 and k_ns <= 300
     print(
-        f"ratio readable/kernel: {r_ns / k_ns:.0f}x "
-        f"(goal >= 100x and <= 300 ns/step: {'met' if ok else 'NOT met'})"
+        f"latency, one trial (simulate_batch): {k_ns:8.1f} ns/step wall, "
+        f"{cpu / n * 1e9:8.1f} ns/step CPU, best of {args.repeat}"
+    )
+    print(f"readable: {r_ns:10.1f} ns/step ({er.shape[0] * 40} steps)")
+    print(f"latency ratio readable/kernel: {r_ns / k_ns:.0f}x")
+
+    eb, qb, st = _trials(args.trials, args.trial_seconds)
+    steps = eb.shape[0] * 40  # trial-steps
+    half = args.trials // 2
+    groups = [(eb[: st[half]], qb[: st[half]], st[: half + 1]),
+              (eb[st[half]:], qb[st[half]:], st[half:] - st[half])]  # fmt: skip
+    t0 = time.perf_counter()
+    cost_lockstep(model, eb[:80], qb[:80], np.array([0, 40, 80]), 40)
+    print(f"lock-step kernel compile/load: {time.perf_counter() - t0:.2f} s")
+    print(
+        f"throughput: {args.trials} trials x {args.trial_seconds:.0f} s = {steps} "
+        "trial-steps per evaluation"
+    )
+    pool = ThreadPoolExecutor(2)
+    cands = {
+        "sequential (cost_batch), 1 thread": lambda: cost_batch(model, eb, qb, st, 40),
+        "sequential, 2 groups on 2 threads": lambda: list(
+            pool.map(lambda g: cost_batch(model, g[0], g[1], g[2], 40), groups)
+        ),
+    }
+    for lanes in sorted({4, 8, lanes_for(args.trials), args.trials}):
+        cands[f"lock-step, {lanes} lanes, 1 thread"] = lambda lanes=lanes: cost_lockstep(
+            model, eb, qb, st, 40, lanes=lanes
+        )
+    cands["lock-step, 2 groups on 2 threads (MObjective)"] = lambda: list(
+        pool.map(lambda g: cost_lockstep(model, g[0], g[1], g[2], 40), groups)
+    )
+    ref = cost_batch(model, eb, qb, st, 40)
+    got = cost_lockstep(model, eb, qb, st, 40)
+    print(
+        f"  lock-step vs sequential: SSE q_f relative difference "
+        f"{abs(got[0] - ref[0]) / abs(ref[0]):.1e}"
+    )
+    base = None
+    best_ns = float("inf")
+    for name, fn in cands.items():
+        w, c = _best(fn, max(2, args.repeat // 2))
+        ns_w, ns_c = w / steps * 1e9, c / steps * 1e9
+        base = base or ns_w
+        best_ns = min(best_ns, ns_w)
+        print(
+            f"  {name:48s} {ns_w:8.1f} ns/trial-step wall, {ns_c:8.1f} CPU, "
+            f"{w * 1e3:7.1f} ms/evaluation, {base / ns_w:4.1f}x"
+        )
+    pool.shutdown()
+    ok = r_ns / k_ns >= 100 and best_ns <= 300
+    print(
+        f"ratio readable/kernel: {r_ns / k_ns:.0f}x latency, {r_ns / best_ns:.0f}x "
+        f"throughput; best {best_ns:.0f} ns per trial-step wall "
+        f"(goal >= 100x and <= 300 ns per trial-step: {'met' if ok else 'NOT met'})"
     )
     return 0

@@ -2,6 +2,7 @@
 
     impedance-lab bench train [--dataset DIR] [--evaluations 5000] [--threads 2]
                               [--preset default|paper] [--readable-rows 50] [--out M.json]
+                              [--kernel sequential|lockstep]
 
 Default dataset: ``synthesize_dataset(seed=0, profile="able")`` (the same as
 ``impedance-lab dataset synth --seed 0``) in a temporary folder. Prints the kernel's
@@ -38,6 +39,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--evaluations", type=int, default=5000)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--restarts", type=int, default=1)
+    ap.add_argument("--kernel", default="sequential", choices=["lockstep", "sequential"])
     ap.add_argument("--preset", default="default")
     ap.add_argument("--readable-rows", type=int, default=50)
     ap.add_argument("--readable-evaluations", type=int, default=20)
@@ -78,6 +80,7 @@ def main(argv: list[str]) -> int:
         threads=args.threads,
         restarts=args.restarts,
         start=start,
+        kernel=args.kernel,
     )
     print(f"start: {args.start}")
     model = build_m_model(settings.base)
@@ -89,22 +92,33 @@ def main(argv: list[str]) -> int:
         f"training split: {len(rows.positions)} trials, {n_rows} feature rows, "
         f"{steps * 1e-3:.1f} s simulated = {steps} steps of 1 ms per evaluation"
     )
-    print(f"cores visible: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"cores visible: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f}; "
+        f"training kernel: {args.kernel}"
+    )
 
     x0 = space.from_p(model.p)
     per_eval = {}
-    for th in sorted({1, args.threads}):
-        with MObjective(model, rows, space, threads=th) as f:
-            f(x0)  # compile or load the cache
-            t1, c1 = time.perf_counter(), time.process_time()
-            for _ in range(5):
-                f(x0)
-            per_eval[th] = (time.perf_counter() - t1) / 5
-            cpu = (time.process_time() - c1) / 5
-        print(
-            f"kernel cost, {th} thread(s): {per_eval[th] * 1e3:8.1f} ms/evaluation wall, "
-            f"{cpu * 1e3:8.1f} ms CPU, {per_eval[th] / steps * 1e9:7.0f} ns/step wall"
-        )
+    costs = {}
+    for kern in ("sequential", "lockstep"):
+        for th in sorted({1, args.threads}):
+            with MObjective(model, rows, space, threads=th, kernel=kern) as f:
+                costs[kern] = f(x0)  # compile or load the cache
+                t1, c1 = time.perf_counter(), time.process_time()
+                for _ in range(5):
+                    f(x0)
+                per_eval[kern, th] = (time.perf_counter() - t1) / 5
+                cpu = (time.process_time() - c1) / 5
+            print(
+                f"kernel {kern:10s}, {th} thread(s): {per_eval[kern, th] * 1e3:8.1f} ms/"
+                f"evaluation wall, {cpu * 1e3:8.1f} ms CPU, "
+                f"{per_eval[kern, th] / steps * 1e9:7.0f} ns/trial-step wall"
+            )
+    print(
+        f"cost at the default point: sequential {costs['sequential']:.12f}, lockstep "
+        f"{costs['lockstep']:.12f} rad (relative difference "
+        f"{abs(costs['lockstep'] - costs['sequential']) / costs['sequential']:.1e})"
+    )
 
     e = rows.e[: args.readable_rows]
     q0 = float(rows.q_rad[0])
@@ -139,6 +153,7 @@ def main(argv: list[str]) -> int:
         print(f"model: {args.out}")
     n_eval = doc["optimiser"]["evaluations"]
     ev = doc["evaluation"]
+    print(f"load average after the training: {os.getloadavg()[0]:.2f}")
     print(
         f"training: {n_eval} evaluations in {wall:.1f} s wall ({cpu:.1f} s CPU): "
         f"{n_eval / wall:.1f} evaluations/s; best cost {doc['history']['best_cost']:.4f} rad, "
@@ -169,7 +184,7 @@ def main(argv: list[str]) -> int:
             "a stalled best cost, or more cores (the cost splits by trial)."
         )
     print(
-        f"train M: {n_eval} evaluations in {wall:.1f} s wall (goal < {goal:.0f} s: "
+        f"train M ({args.kernel}): {n_eval} evaluations in {wall:.1f} s wall (goal < {goal:.0f} s: "
         f"{'met' if wall < goal else 'NOT met'}), {n_eval / wall:.1f} evaluations/s, "
         f"kernel {ratio:.0f}x the readable framework"
     )
