@@ -109,7 +109,8 @@ def run_websockets(
         th.start()
         t_wait = time.monotonic()
         while not server.started:
-            if time.monotonic() - t_wait > 30 or not th.is_alive():
+            # the lifespan starts the engine process (spawn + imports: slow on a loaded machine)
+            if time.monotonic() - t_wait > 150 or not th.is_alive():
                 raise RuntimeError("uvicorn did not start")
             time.sleep(0.05)
         port = server.servers[0].sockets[0].getsockname()[1]
