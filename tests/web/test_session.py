@@ -110,6 +110,14 @@ def _done(dash: Any, row: str) -> None:
     assert dash.locator(f"{row}.done").count() == 1, f"{row}: {text}"
 
 
+def _form_closed(task: Any) -> bool:
+    """The questionnaire page has closed its form (read from Python, see _observer_says)."""
+    try:
+        return bool(task.get_attribute("#q-live", "data-closed", timeout=2000))
+    except PlaywrightError:
+        return False
+
+
 def _pause(dash: Any) -> None:
     """Pause the step that has just started (it must still run: the phases of tiny.toml
     last 2 s, the click is the next thing the test does)."""
@@ -291,7 +299,7 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     _mark("9")
     task.wait_for_url("**/questionnaire/**", timeout=T)
     _cmd(dash, "#skip-questionnaire")
-    task.wait_for_selector("#q-live[data-closed]", state="attached", timeout=T)
+    _poll(task, lambda: _form_closed(task), "the skipped form closed on the participant's page")
     assert task.locator("#submit").count() == 0, "the skipped form can still be submitted"
     task.wait_for_url("**/task", timeout=T)
     dash.wait_for_selector("#p-block.done", timeout=T)

@@ -21,7 +21,7 @@ const mine = {
   block_index: Number(box.dataset.blockIndex),
   occasion: Number(box.dataset.occasion || 0),
 };
-const RETURN_MS = 2500;
+const RETURN_MS = 4000; // time to read the message before the task returns [ms]
 
 /** @param {any} q the session's questionnaire {id, block_index, occasion} or null */
 function isMine(q) {
