@@ -359,7 +359,8 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
         body = {"fault": "catchup_limited", "message": "loop behind", "count": n, "since_last": 1}
         svc.hub.publish("events", make_event("fault", 1000.0 + n, sid, body))
     dash.wait_for_selector("#fault-summary li[data-fault=catchup_limited]:has-text('×650')")
-    assert dash.locator("#log li[data-kind=fault]").count() <= 2
+    # the 650 reports are one row of the log (they are consecutive), with their count
+    assert dash.locator("#log li[data-kind=fault]:has-text('catchup limited')").count() == 1
     ts = [float(t) for t in dash.locator("#log li[data-t]").evaluate_all(
         "els => els.map(e => e.dataset.t)")]  # fmt: skip
     assert ts == sorted(ts) and len(ts) > 10
