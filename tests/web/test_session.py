@@ -308,7 +308,8 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     _mark("10")
     dash.reload()
     dash.wait_for_selector("#conn.ok", timeout=T)
-    _poll(dash, lambda: dash.locator("#trials tbody tr").count() == 2, "2 trial rows")
+    rows = dash.locator("#trials tbody tr")
+    _poll(dash, lambda: rows.count() == 2, f"2 trial rows: {rows.all_inner_texts()}")
     assert "2 trials" in dash.inner_text("#trials-summary")
     assert dash.input_value("#block-index") == "1", "the block selector follows the protocol"
 
