@@ -45,6 +45,9 @@ def make_settings(tmp_path: Path, **overrides: Any) -> Settings:
         "argon2_time_cost": 1,
         "argon2_memory_kib": 8192,
         "argon2_parallelism": 1,
+        # Test engines run at normal scheduling: several at SCHED_FIFO (serve's default)
+        # would compete with each other and with a benchmark on the same CPUs.
+        "realtime_priority": None,
     }
     values.update(overrides)
     return Settings(**values)

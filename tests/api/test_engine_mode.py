@@ -29,7 +29,7 @@ WEB = Path(__file__).resolve().parents[2] / "web"
 
 
 def test_the_default_engine_runs_in_its_own_process(tmp_path: Path) -> None:
-    s = make_settings(tmp_path)
+    s = Settings(data_dir=tmp_path / "data", protocols_dir=PROTOCOLS)  # serve's defaults
     assert (s.engine_mode, s.realtime_priority, s.pin_cpus) == ("process", 10, True)
     engine = default_engine(s, DataRoot(tmp_path / "data"), Hub(), None)  # not started
     assert isinstance(engine, EngineProcess)
