@@ -367,7 +367,7 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
         "els => els.map(e => e.dataset.t)")]  # fmt: skip
     assert ts == sorted(ts) and len(ts) > 10
     dash.select_option("#log-filter", "faults")
-    _poll(dash, lambda: dash.locator("#log li[data-kind]:not([data-kind=fault])").count() == 0,
+    _poll(dash, lambda: dash.locator("#log li[data-kind]:not(.fault)").count() == 0,
           "only faults shown")  # fmt: skip
 
     # --- the report: built on the server, opened in its own tab
