@@ -8,6 +8,9 @@ secret token: no caching, no Referer, no framing by other sites.
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import re
 from urllib.parse import quote
 
 import httpx
@@ -34,6 +37,43 @@ PAGE_HEADERS = {
 }
 
 
+# An inline <script> without a src attribute; its text is what a CSP hash covers.
+_INLINE_SCRIPT = re.compile(
+    rb"<script(?![^>]*\bsrc=)[^>]*>(.*?)</script>", re.DOTALL | re.IGNORECASE
+)
+
+
+# Added to script-src beside the boot script's hash (see page_csp).
+BOOT_SCRIPT_SOURCES = ("'strict-dynamic'", "'unsafe-eval'")
+
+
+def inline_script_hashes(html: bytes) -> list[str]:
+    """CSP source expressions (``'sha256-...'``) of the page's inline scripts.
+
+    viser's index.html boots from one inline script (it unpacks the bundle), which
+    ``script-src 'self'`` alone blocks; allowing exactly these hashes keeps every
+    other inline script out."""
+    return [
+        "'sha256-" + base64.b64encode(hashlib.sha256(body).digest()).decode("ascii") + "'"
+        for body in _INLINE_SCRIPT.findall(html)
+    ]
+
+
+def page_csp(html: bytes) -> str:
+    """VISER_PAGE_CSP with the page's own inline scripts allowed by hash.
+
+    The boot script unpacks viser's bundle into a script it creates and the bundle
+    evaluates code from strings: ``'strict-dynamic'`` lets only scripts made by the
+    hashed boot script run (parser-inserted inline scripts stay blocked) and
+    ``'unsafe-eval'`` is what the bundle needs. Measured in chromium: without either,
+    the 3D view never connects (tests/viz/test_browser.py)."""
+    hashes = inline_script_hashes(html)
+    if not hashes:
+        return VISER_PAGE_CSP
+    allowed = " ".join([*hashes, *BOOT_SCRIPT_SOURCES])
+    return VISER_PAGE_CSP.replace("script-src 'self'", f"script-src 'self' {allowed}", 1)
+
+
 def safe_asset_path(asset_path: str) -> bool:
     """False for paths that try to leave the client root ('..', '.', backslashes)."""
     if "\\" in asset_path or "\x00" in asset_path:
@@ -58,4 +98,7 @@ async def fetch_viser_file(port: int, asset_path: str, timeout_s: float = 5.0) -
     if upstream.status_code != 200:
         return Response("3D view error", status_code=502, media_type="text/plain")
     media_type = upstream.headers.get("content-type", "application/octet-stream")
-    return Response(upstream.content, media_type=media_type, headers=PAGE_HEADERS)
+    headers = dict(PAGE_HEADERS)
+    if media_type.startswith("text/html"):
+        headers["Content-Security-Policy"] = page_csp(upstream.content)
+    return Response(upstream.content, media_type=media_type, headers=headers)

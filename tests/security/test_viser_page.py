@@ -9,6 +9,9 @@ our own observer page. The relay used to send its own header with only
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import re
 from collections.abc import Iterator
 from typing import Any
 
@@ -55,7 +58,27 @@ def test_viser_pages_carry_the_documented_csp(make_live: Any, scene: Any, path: 
     token = live.svc.links.create("observer", None).token
     r = httpx.get(f"{live.base}/observe/{token}/{path}", timeout=30.0)
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
-    assert _directives(r.headers["content-security-policy"]) == DOCUMENTED
+    got = _directives(r.headers["content-security-policy"])
+    # viser's page boots from an inline script: exactly the hashes of the page's own
+    # inline scripts are added to script-src (computed here from the body), nothing else.
+    bodies = re.findall(
+        rb"<script(?![^>]*\bsrc=)[^>]*>(.*?)</script>", r.content, re.DOTALL | re.IGNORECASE
+    )
+    assert bodies, "viser's page has no inline script: the hash rule is untested"
+    hashes = [
+        "'sha256-" + base64.b64encode(hashlib.sha256(b).digest()).decode() + "'" for b in bodies
+    ]
+    script_src = got.pop("script-src").split()
+    n = len(hashes)
+    assert script_src[0] == "'self'" and sorted(script_src[1 : 1 + n]) == sorted(hashes)
+    # The boot script's children may run ('strict-dynamic') and the bundle evaluates
+    # strings ('unsafe-eval'): without them the view never connects in chromium.
+    assert script_src[1 + n :] == [
+        "'strict-dynamic'",
+        "'unsafe-eval'",
+        *DOCUMENTED["script-src"].split()[1:],
+    ]
+    assert got == {k: v for k, v in DOCUMENTED.items() if k != "script-src"}
     assert r.headers["x-frame-options"] == "SAMEORIGIN"
     assert r.headers["referrer-policy"] == "no-referrer"
     assert r.headers["cache-control"] == "no-store"
