@@ -71,6 +71,7 @@ class HeadlessEngine:
             controller_factory=controller_from_model,
             trainer=trainer,
             dataset_builder=lambda session: dataset,
+            external_dataset=True,
         )
         self.tick_hz = float(tick_hz)
 

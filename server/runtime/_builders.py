@@ -54,6 +54,9 @@ class RunnerDeps:
     trainer: Trainer | None
     dataset_builder: DatasetBuilder
     inline_training: bool = False
+    # True when dataset_builder brings its own data (the demo's synthesised dataset):
+    # training then needs no acquisition step of the session.
+    external_dataset: bool = False
     # builds the session's report (``_report``); None: the analysis package's
     reporter: Reporter | None = None
 

@@ -182,7 +182,7 @@ class SessionRunner:
             can_redo=can_redo,
             source=s.source_kind if s.frontend is not None else None,
             calibrated=s.normalizer is not None,
-            training_data=any(st.index in s.steps_done for st in acq),
+            training_data=self.deps.external_dataset or any(st.index in s.steps_done for st in acq),
             trainer=self.deps.trainer is not None,
             models=frozenset(s.models),
             complete=nxt is None,

@@ -105,7 +105,9 @@ class Engine:
     ``config``: an ``EngineConfig`` or any settings-like object whose attributes of the
     same names override the defaults; ``data_root``: a ``DataRoot`` or a path. Seams:
     ``controller_factory(model_json)``, ``trainer`` (``Trainer`` port),
-    ``dataset_builder(session)``, ``source_factory(kind, settings, clock_fn, data_dir)``.
+    ``dataset_builder(session)``, ``source_factory(kind, settings, clock_fn, data_dir)``;
+    ``external_dataset``: the builder brings its own training data (the demo's), so
+    training is allowed without an acquisition step.
     """
 
     def __init__(
@@ -119,6 +121,7 @@ class Engine:
         controller_factory: ControllerFactory | None = None,
         trainer: Trainer | None = None,
         dataset_builder: DatasetBuilder | None = None,
+        external_dataset: bool = False,
         source_factory: SourceFactory | None = None,
         reporter: Reporter | None = None,
     ) -> None:
@@ -143,6 +146,7 @@ class Engine:
             controller_factory=controller_factory or default_controller_factory,
             trainer=trainer,
             dataset_builder=dataset_builder or session_dataset,
+            external_dataset=external_dataset,
             inline_training=cfg.inline_training,
             reporter=reporter,
         )

@@ -52,7 +52,9 @@ def test_no_swagger_ui_from_a_cdn_but_a_schema(env: Env) -> None:
 
 def test_state_with_non_finite_numbers_is_still_json(env: Env) -> None:
     env.login()
-    env.engine.open("S1", state={"q_f_deg": float("nan"), "k_nm_rad": float("inf")})
+    frame = {"t_s": 1.0, "seq": 1, "session_id": "S1", "phase": "block"}
+    env.engine.open("S1", state=frame | {"q_f_deg": float("nan"), "k_nm_rad": float("inf")})
     resp = env.client.get("/api/state")
     assert resp.status_code == 200
-    assert resp.json()["state"] == {"q_f_deg": None, "k_nm_rad": None}
+    state = resp.json()["state"]
+    assert (state["q_f_deg"], state["k_nm_rad"], state["t_s"]) == (None, None, 1.0)

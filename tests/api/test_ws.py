@@ -27,7 +27,7 @@ def test_snapshot_first_and_full_state_on_reconnect(env: Env) -> None:
         first = ws.receive_json()
     assert first["type"] == "snapshot" and first["role"] == "clinician"
     assert first["data"]["session_id"] == "S1" and first["data"]["phase"] == "ready"
-    assert set(first["seq"]) == {"state", "events", "progress", "session"}
+    assert set(first["seq"]) == {"state", "events", "progress", "session", "health"}
     env.engine.snap["phase"] = "block"  # the state changes while the client is away
     with env.client.websocket_connect("/ws/clinician", headers=ORIGIN) as ws:
         again = ws.receive_json()

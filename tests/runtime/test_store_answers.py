@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from server.storage import Answer, DataRoot, DuplicateAnswerError
+from server.runtime import QuestionnaireClosedError
+from server.storage import Answer, DataRoot
+from tests.runtime.test_trial_agreement import FF_BLOCK, _at_mid_block_questionnaire
 
 
 def _answers(block_index: int = 0, occasion: int = 0) -> list[Answer]:
@@ -24,7 +26,7 @@ def _answers(block_index: int = 0, occasion: int = 0) -> list[Answer]:
 
 
 def test_open_session_answers_go_through_its_writer_once(rig) -> None:
-    rig.cmd(type="create_session", participant_code="P12", protocol="demo.toml")
+    _at_mid_block_questionnaire(rig)  # the form the answers belong to is waiting
     s = rig.runner.session
     writer_calls: list[int] = []
     append = s.writer.append_answers
@@ -34,7 +36,7 @@ def test_open_session_answers_go_through_its_writer_once(rig) -> None:
         return append(answers, **kw)
 
     s.writer.append_answers = spy
-    assert rig.engine.store_answers(s.session_id, _answers()) == 3
+    assert rig.engine.store_answers(s.session_id, _answers(FF_BLOCK)) == 3
     assert writer_calls == [3]  # the open session's own writer, not a second one
     # Committed when it returns: a separate reader sees every item, in order.
     stored = DataRoot(rig.engine.data_root.path).open_session(s.session_id).answers()
@@ -43,10 +45,20 @@ def test_open_session_answers_go_through_its_writer_once(rig) -> None:
         ("Q2", "v1", 1),
         ("Q3", "v2", 2),
     ]
-    with pytest.raises(DuplicateAnswerError):
+    # Storing closed the form: the same submission again is refused, nothing written.
+    with pytest.raises(QuestionnaireClosedError):
+        rig.engine.store_answers(s.session_id, _answers(FF_BLOCK))
+    assert writer_calls == [3]
+    assert len(DataRoot(rig.engine.data_root.path).open_session(s.session_id).answers()) == 3
+
+
+def test_open_session_answers_without_a_waiting_form_are_refused(rig) -> None:
+    rig.cmd(type="create_session", participant_code="P12", protocol="demo.toml")
+    s = rig.runner.session
+    with pytest.raises(QuestionnaireClosedError):
         rig.engine.store_answers(s.session_id, _answers())
-    assert rig.engine.store_answers(s.session_id, _answers(occasion=1)) == 3
-    assert len(DataRoot(rig.engine.data_root.path).open_session(s.session_id).answers()) == 6
+    s.writer.flush()
+    assert DataRoot(rig.engine.data_root.path).open_session(s.session_id).answers() == []
 
 
 def test_answers_of_a_session_that_is_not_open_are_stored_too(rig) -> None:
