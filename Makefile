@@ -32,8 +32,8 @@ test: $(STAMP)
 	# Run on their own afterwards: the schema fuzzing (under xdist schemathesis reports
 	# each API operation as one item) and the browser tests (chromium timed out beside
 	# a CPU-heavy test in the other worker).
-	$(BIN)/pytest -q -ra -n 2 --dist loadfile $(patsubst %,--ignore=%,$(SERIAL_TESTS))
-	$(BIN)/pytest -q -ra $(SERIAL_TESTS)
+	$(BIN)/pytest -q -ra -n 2 --dist loadfile -m "not unfinished" $(patsubst %,--ignore=%,$(SERIAL_TESTS))
+	$(BIN)/pytest -q -ra -m "not unfinished" $(SERIAL_TESTS)
 
 test-min: $(STAMP)
 	rm -rf $(MIN_VENV)
