@@ -19,6 +19,7 @@ from fastapi import Path as PathParam
 from fastapi.responses import FileResponse
 
 from server.api._deps import Clinician, SessionId, Svc
+from server.storage import SessionIdError, SessionNotFoundError
 
 router = APIRouter(tags=["clinician"])
 
@@ -56,7 +57,12 @@ def tracking_figure(folder: Path, model: Any, method: str) -> Path:
 @router.get("/api/sessions/{session_id}/training/{method}.png", response_class=FileResponse)
 def training_figure(svc: Svc, _: Clinician, session_id: SessionId, method: Method) -> FileResponse:
     """The tracking figure of the session's last ``method`` model (PNG)."""
-    store = svc.data_root.open_session(session_id)
+    try:
+        store = svc.data_root.open_session(session_id)
+    except SessionNotFoundError:
+        raise HTTPException(404, f"no session {session_id}") from None
+    except SessionIdError as exc:
+        raise HTTPException(400, str(exc)) from None
     models = [m for m in store.models() if m.kind == method]
     if not models:
         raise HTTPException(404, f"the session has no {method} model yet")

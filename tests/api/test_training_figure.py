@@ -33,3 +33,11 @@ def test_the_tracking_figure_is_a_png_for_the_clinician(env: Env, trained: str) 
     assert resp.content[:8] == b"\x89PNG\r\n\x1a\n" and len(resp.content) > 10_000
     missing = env.client.get(f"/api/sessions/{trained}/training/M.png")
     assert missing.status_code == 404 and "no M model" in missing.json()["detail"]
+
+
+def test_an_unknown_session_is_a_404_not_a_500(env: Env) -> None:
+    # Found by the schema fuzzing: GET /api/sessions/00/training/B.png raised
+    # SessionNotFoundError (a 500).
+    env.login()
+    resp = env.client.get("/api/sessions/00/training/B.png")
+    assert resp.status_code == 404 and "no session 00" in resp.json()["detail"]
