@@ -29,7 +29,10 @@ from ._support import PASSWORD, FakeEngine, login, make_session, make_settings
 
 _tmp = Path(tempfile.mkdtemp(prefix="il-fuzz-"))
 atexit.register(shutil.rmtree, _tmp, ignore_errors=True)
-_settings = make_settings(_tmp)
+# schemathesis runs the app's lifespan for every call, and the lifespan builds the default
+# engine: in its own process (serve's default) that is a process spawn per call (the module
+# took 8 min instead of about 1). The in-process engine keeps each call cheap.
+_settings = make_settings(_tmp, engine_mode="inline")
 _app = create_app(_settings, engine=None)
 _svc = _app.state.services
 _svc.engine = FakeEngine(_svc.data_root)
