@@ -20,14 +20,10 @@ measured, tick compute p99 2.8-3.9 ms and missed deadlines in-process, against t
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import multiprocessing as mp
-import queue as queue_mod
-import signal
 import threading
 from collections.abc import Mapping, Sequence
-from datetime import UTC, datetime
 from multiprocessing.connection import wait as wait_for_objects
 from pathlib import Path
 from typing import Any
@@ -35,7 +31,6 @@ from typing import Any
 import msgspec
 
 from server.acquisition.keyboard import VirtualEmgInput
-from server.runtime._activity import QuestionnaireClosedError
 from server.runtime._calls import (
     EngineCall,
     HandleCall,
@@ -51,21 +46,18 @@ from server.runtime._calls import (
 from server.runtime._clock import Clock
 from server.runtime._config import EngineConfig
 from server.runtime._engine_child import SCENE_TOPIC, child_main, default_engine
+from server.runtime._process_death import death_fault, death_record, down_health, how_it_ended
+from server.runtime._process_relay import relay
+from server.runtime._process_reply import EngineProcessError, read_reply
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
-from server.runtime.payloads import Payload, Snapshot, StaffMessage, make_event
+from server.runtime.payloads import Payload, Snapshot, StaffMessage
 from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport
-from server.storage import Answer, DataRoot, DuplicateAnswerError
+from server.storage import Answer, DataRoot
 
 _log = logging.getLogger(__name__)
-_CALL_TIMEOUT_S = 60.0
 _START_TIMEOUT_S = 120.0
-_RELAY_BATCH = 256
 
 __all__ = ["EngineProcess", "EngineProcessError", "default_engine"]
-
-
-class EngineProcessError(RuntimeError):
-    """The engine process is not running or did not answer."""
 
 
 class EngineProcess:
@@ -140,7 +132,7 @@ class EngineProcess:
         )
         self._reader.start()
         try:
-            self._reply(timeout_s=_START_TIMEOUT_S)
+            read_reply(parent, timeout_s=_START_TIMEOUT_S)
         except EngineProcessError:
             self._stopping = True
             proc.kill()
@@ -181,27 +173,10 @@ class EngineProcess:
         return None if self._proc is None else self._proc.pid
 
     def _relay(self, gen: int, q: Any) -> None:
-        while gen == self._gen:
-            try:
-                items = [q.get(timeout=0.5)]
-            except queue_mod.Empty:
-                continue
-            except (EOFError, OSError, ValueError):
-                return
-            # Whatever else is queued already goes out now, but of its "state" frames only
-            # the newest: a web server that fell behind (a loaded machine) catches up at
-            # once instead of relaying ever older frames (measured: seconds of backlog).
-            with contextlib.suppress(queue_mod.Empty, EOFError, OSError, ValueError):
-                while len(items) < _RELAY_BATCH:
-                    items.append(q.get_nowait())
-            newest = max((i for i, item in enumerate(items) if item[0] == "state"), default=-1)
-            for i, (topic, payload) in enumerate(items):
-                if topic is None:
-                    return
-                if topic == "state" and i != newest:
-                    self.relay_coalesced += 1
-                    continue
-                self._relay_one(topic, payload)
+        relay(q, lambda: gen == self._gen, self._relay_one, self._count_coalesced)
+
+    def _count_coalesced(self) -> None:
+        self.relay_coalesced += 1
 
     def _relay_one(self, topic: str, payload: Any) -> None:
         try:
@@ -228,35 +203,13 @@ class EngineProcess:
         proc.join(5.0)  # reaps it, so exitcode is known
         if self._stopping or gen != self._gen:
             return
-        code = proc.exitcode
-        if code is not None and code < 0:
-            try:
-                how = f"killed by {signal.Signals(-code).name}"
-            except ValueError:
-                how = f"killed by signal {-code}"
-        else:
-            how = f"exited with code {code}"
         self.deaths += 1
-        self.death = {
-            "pid": proc.pid,
-            "exitcode": code,
-            "at_utc": datetime.now(UTC).isoformat(timespec="seconds"),
-            "message": f"the engine process (pid {proc.pid}) {how}",
-            "session_id": self.open_session_id,
-        }
-        _log.error("%s; stored data are kept, restart the engine from the dashboard", how)
-        fault = make_event(
-            "fault",
-            None,
-            self.open_session_id,
-            {
-                "fault": "engine",
-                "message": f"{self.death['message']}: the live loop stopped; stored data are"
-                " kept; restart the engine to reopen the session",
-                "count": self.deaths,
-                "since_last": 1,
-            },
+        self.death = death_record(proc.pid, proc.exitcode, self.open_session_id)
+        _log.error(
+            "%s; stored data are kept, restart the engine from the dashboard",
+            how_it_ended(proc.exitcode),
         )
+        fault = death_fault(self.death, self.deaths)
         health = StaffMessage(detail=self.down_health())
         payloads: tuple[tuple[str, Payload], ...] = (("events", fault), ("health", health))
         for topic, payload in payloads:
@@ -267,27 +220,7 @@ class EngineProcess:
 
     def down_health(self) -> dict[str, Any]:
         """The ``health`` payload while the engine process is not running."""
-        death = self.death or {}
-        return {
-            "state": "down",
-            "level": "bad",
-            "t_s": None,
-            "window_s": 0.0,
-            "ticks": 0,
-            "tick_p99_s": None,
-            "lateness_p99_s": None,
-            "missed_deadlines": None,
-            "overruns": None,
-            "tick_errors": None,
-            "scheduling": None,
-            "cpus": list(self.cpus or ()),
-            "engine_mode": "process",
-            "pid": death.get("pid"),
-            "restarts": self.restarts,
-            "exitcode": death.get("exitcode"),
-            "can_restart": True,
-            "message": death.get("message", "the engine process is not running"),
-        }
+        return down_health(self.death, self.cpus, self.restarts)
 
     def restart(self) -> CommandResult:
         """Start a new engine process and reopen the session that was open (after a death,
@@ -322,26 +255,6 @@ class EngineProcess:
 
     # ----- calls ------------------------------------------------------------------------
 
-    def _reply(self, timeout_s: float = _CALL_TIMEOUT_S) -> Any:
-        try:
-            if not self._conn.poll(timeout_s):
-                raise EngineProcessError(f"the engine process did not answer within {timeout_s} s")
-            status, *rest = self._conn.recv()
-        except (EOFError, OSError) as exc:
-            raise EngineProcessError(f"the engine process is gone: {exc!r}") from None
-        if status == "ok":
-            return rest[0]
-        kind, message = rest
-        if kind == "DuplicateAnswerError":  # the API tells the participant "already recorded"
-            raise DuplicateAnswerError(message)
-        if kind == "QuestionnaireClosedError":  # skipped a moment before the answers came
-            raise QuestionnaireClosedError(message)
-        if kind in ("ValueError", "ValidationError", "VirtualEmgInputError"):
-            raise ValueError(message)
-        if kind in ("OSError", "FileNotFoundError", "PermissionError"):
-            raise OSError(message)
-        raise EngineProcessError(f"{kind}: {message}")
-
     def _call(self, call: EngineCall) -> Any:
         with self._lock:
             if self._proc is None or not self._proc.is_alive() or self._conn is None:
@@ -350,7 +263,7 @@ class EngineProcess:
                 self._conn.send(call)
             except (OSError, ValueError) as exc:
                 raise EngineProcessError(f"the engine process is gone: {exc}") from None
-            return self._reply()
+            return read_reply(self._conn)
 
     def handle(self, command: Command, role: Role | str) -> CommandResult:
         if not is_allowed(role, command.type):  # refused here, without a round trip
