@@ -13,6 +13,8 @@ api/viz/cli") with these placements, each because of an import the design wants:
 - ``protocol``, ``metrics`` and ``storage`` import no other package of ``server``; they
   sit just above the numerical core, because training reads bounds, start files and
   the channel map (protocol), recorded sessions (storage) and SPARC (metrics);
+- ``cluster`` (tasks on Dask) imports no other package of ``server``; analysis and the
+  in-silico study run their work through it;
 - ``modelfile`` (the trained-model files and ``make_controller``) sits between the
   methods and their training, so that neither needs to import upwards;
 - ``participants`` (the virtual participant) sits with ``task``, whose cue it follows;
@@ -30,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1] / "server"
 
 LAYERS: tuple[frozenset[str], ...] = (
     frozenset({"acquisition", "features", "mtu", "dynamics", "control"}),
-    frozenset({"protocol", "metrics", "storage"}),
+    frozenset({"protocol", "metrics", "storage", "cluster"}),
     frozenset({"intent", "kernels"}),
     frozenset({"modelfile"}),
     frozenset({"training"}),

@@ -1,9 +1,11 @@
-"""Per-trial measures of whole sessions, in worker processes.
+"""Per-trial measures of whole sessions, as tasks on Dask.
 
 ``compute_session(folder, config)`` opens one session, streams its trials through
 ``server.metrics.trial_measures`` and returns a picklable :class:`SessionResult`.
-``compute_sessions`` runs it for many sessions on ``config.workers`` processes
-(spawned, so no thread or lock state of the caller is inherited).
+``compute_sessions`` runs it for many sessions as tasks (``server.cluster``): on the
+caller's Dask client (the in-silico study's, a real cluster's: its workers must see
+the session folders at the same paths), else on an embedded cluster of
+``config.workers`` processes, else (one worker or one session) in this process.
 
 MI / CMI stride: the state is stored at 1 kHz, but q_r only changes with the 25 Hz
 features and the KSG estimators assume independent samples, so every sample adds
@@ -18,12 +20,11 @@ import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any, Literal
 
+from server.cluster import Report, open_client, run_tasks
 from server.metrics import MeasureUndefinedWarning, TrialMeasures, trial_measures
 
 from ._errors import AnalysisInputError
@@ -152,32 +153,45 @@ def compute_session(
     return result
 
 
+def _measure_task(
+    folder: str, config: AnalysisConfig, session_report: bool, report: Report
+) -> SessionResult:
+    return compute_session(folder, config, session_report=session_report)
+
+
 def compute_sessions(
     folders: Sequence[str | Path],
     config: AnalysisConfig,
     progress: Callable[[int, int, SessionResult], None] | None = None,
     *,
     session_reports: bool = False,
+    client: Any = None,
 ) -> list[SessionResult]:
-    """``compute_session`` for each folder, in input order, on ``config.workers`` processes."""
+    """``compute_session`` for each folder, in input order: tasks on ``client`` (a
+    ``distributed.Client``), else on ``config.workers`` embedded worker processes, else
+    here. ``progress(i, n, result)`` as each finishes. A session that fails raises
+    ``server.cluster.TasksFailedError`` naming it, after the others are measured."""
     folders = [str(f) for f in folders]
     results: dict[int, SessionResult] = {}
     n = len(folders)
-    if config.workers == 1 or n == 1:
+
+    def done(i: int, res: SessionResult) -> None:
+        results[i] = res
+        if progress is not None:
+            progress(len(results), n, res)
+
+    if client is None and (config.workers == 1 or n == 1):
         for i, f in enumerate(folders):
-            results[i] = compute_session(f, config, session_report=session_reports)
-            if progress is not None:
-                progress(len(results), n, results[i])
+            done(i, compute_session(f, config, session_report=session_reports))
+        return [results[i] for i in range(n)]
+    tasks = [(f"session-{i}", (f, config, session_reports)) for i, f in enumerate(folders)]
+
+    def on_result(name: str, res: SessionResult) -> None:
+        done(int(name.rsplit("-", 1)[1]), res)
+
+    if client is not None:
+        run_tasks(client, _measure_task, tasks, lambda _m: None, on_result=on_result)
     else:
-        ctx = get_context("spawn")
-        with ProcessPoolExecutor(min(config.workers, n), mp_context=ctx) as pool:
-            futs = {
-                pool.submit(compute_session, f, config, session_report=session_reports): i
-                for i, f in enumerate(folders)
-            }
-            for fut in as_completed(futs):
-                i = futs[fut]
-                results[i] = fut.result()
-                if progress is not None:
-                    progress(len(results), n, results[i])
+        with open_client(workers=min(config.workers, n)) as own:
+            run_tasks(own, _measure_task, tasks, lambda _m: None, on_result=on_result)
     return [results[i] for i in range(n)]

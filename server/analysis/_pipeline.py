@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from ._aggregate import StudySummary, aggregate
 from ._compute import AnalysisConfig, SessionResult, compute_sessions
@@ -66,8 +67,10 @@ def analyze(
     session_reports: bool = True,
     title: str = "impedance-lab analysis",
     progress: Callable[[str], None] | None = None,
+    client: Any = None,
 ) -> AnalysisOutput:
-    """Analyse ``sessions`` and write the tables and reports (see the module docstring)."""
+    """Analyse ``sessions`` and write the tables and reports (see the module docstring);
+    ``client``: a ``distributed.Client`` to measure the sessions on (``compute_sessions``)."""
     cfg = config or AnalysisConfig()
     say = progress or (lambda _msg: None)
     folders = resolve_sessions(sessions, data_dir)
@@ -80,7 +83,7 @@ def analyze(
             f"{len(res.rows)} trials in {res.compute_s:.1f} s"
         )
 
-    results = compute_sessions(folders, cfg, done, session_reports=session_reports)
+    results = compute_sessions(folders, cfg, done, session_reports=session_reports, client=client)
     trials_csv = write_trials_csv([r for res in results for r in res.rows], out / "trials.csv")
     report, study = write_report(results, cfg, out / REPORT_NAME, title)
     summary_csv = write_summary_csv(study, out / "summary.csv")

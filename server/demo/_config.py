@@ -24,6 +24,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from server.cluster import default_workers
 from server.protocol import Protocol
 
 Strategy = Literal["mixed", "adapts_impedance", "keeps_low"]
@@ -58,7 +59,11 @@ class DemoConfig(BaseModel):
     trials of each block (the paper: 10; capped at the block's trials, when it means
     after the block; None: as for the able-bodied, the study protocol's schedule);
     tick_hz: the engine's loop rate (the participant sees the screen once per tick;
-    62.5 Hz ~ a 60 Hz display); workers: participant processes.
+    62.5 Hz ~ a 60 Hz display); workers: worker processes of the embedded Dask cluster
+    (default: the cores; 1: everything in this process); scheduler: the address of a
+    running Dask scheduler to use instead (its workers must see ``out`` at the same
+    path); overrides: protocol settings by dotted key path over the study protocol,
+    applied last (``_keys.py``: e.g. ``{"screen.px_per_deg": 2.0}``; the sweep's).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -80,15 +85,21 @@ class DemoConfig(BaseModel):
         AMPUTEE_QUESTIONNAIRE_EVERY_N_TRIALS
     )
     tick_hz: Annotated[float, Field(gt=0)] = DEFAULT_TICK_HZ
-    workers: Annotated[int, Field(ge=1, le=16)] = 2
+    workers: Annotated[int, Field(ge=1, le=256, default_factory=default_workers)]
+    scheduler: str | None = None
+    overrides: dict[str, Any] = Field(default_factory=dict)
     mi_stride: Annotated[int, Field(ge=1)] = 10
     analyze: bool = True
 
     def identity(self) -> dict[str, Any]:
         """The settings that must match when a demo continues in the same ``out``
         (everything that shapes a protocol or a participant, the amputee's included)."""
-        d = self.model_dump(mode="json", exclude={"out", "workers", "analyze", "mi_stride"})
+        d = self.model_dump(
+            mode="json", exclude={"out", "workers", "scheduler", "analyze", "mi_stride"}
+        )
         d["base_protocol"] = Path(d["base_protocol"]).name
+        if not d["overrides"]:
+            del d["overrides"]  # as a demo written before overrides existed
         return d
 
 

@@ -4,6 +4,12 @@ The ETA adds, per participant not finished, its remaining trainings at the mean
 training time seen so far and its remaining trials at the mean wall time per trial
 seen so far, divides by the workers that still have a participant to run, and is
 shown once both means exist.
+
+A training's own ETA is shown only from its second progress message on, from the
+rate measured between the first message and this one: the first evaluation also pays
+for compiling the cost kernel (tens of seconds), so an estimate from it alone is
+wildly high ("381 min" for a 3-minute training). Until then the line says
+"ETA after the next report".
 """
 
 from __future__ import annotations
@@ -46,6 +52,7 @@ class ProgressPrinter:
         self.n_trials_timed = 0
         self._last_trial_t: dict[str, float] = {}
         self._train_t0: dict[str, float] = {}
+        self._train_first: dict[tuple[str, str], tuple[float, int]] = {}
 
     def eta_s(self) -> float | None:
         if not self.train_s or not self.n_trials_timed:
@@ -59,6 +66,19 @@ class ProgressPrinter:
             left += max(0, self.trials_per - self.trials[code]) * per_trial
         # One participant runs on one worker: the last ones cannot use them all.
         return left / max(1, min(self.workers, len(open_)))
+
+    def training_eta_s(
+        self, code: str, method: str, evaluations: Any, max_evaluations: Any, now: float
+    ) -> float | None:
+        """Seconds left of a training at the rate measured since its first progress
+        message [evaluations / s of this printer's clock]; None until a rate exists."""
+        if not isinstance(evaluations, int) or not isinstance(max_evaluations, int):
+            return None  # e.g. B's fitting, which counts no evaluations
+        t_first, ev_first = self._train_first.setdefault((code, method), (now, evaluations))
+        if evaluations <= ev_first or now <= t_first:
+            return None
+        rate = (evaluations - ev_first) / (now - t_first)
+        return max(0, max_evaluations - evaluations) / rate
 
     def _who(self, code: str) -> str:
         return f"participant {self.number.get(code, '?')} of {self.n} ({code})"
@@ -78,10 +98,11 @@ class ProgressPrinter:
             self.say(f"{self._who(code)}: session {msg['session_id']} {verb}")
         elif kind == "training":
             ev, mx = msg.get("evaluations"), msg.get("max_evaluations")
+            eta = self.training_eta_s(code, str(msg.get("method")), ev, mx, now)
             self.say(
                 f"{self._who(code)}: training {msg.get('method')} {ev}/{mx},"
                 f" best cost {msg.get('best_cost', float('nan')):.4g} rad,"
-                f" ETA {_fmt_s(float(msg.get('eta_s') or 0.0))}"
+                + (" ETA after the next report" if eta is None else f" ETA {_fmt_s(eta)}")
             )
         elif kind == "block":
             if code in self._train_t0:  # the trainings are over

@@ -6,7 +6,8 @@ each with ``trials_per_block`` trials; familiarisation blocks are dropped (a vir
 participant does not learn); questionnaires stay as in the paper (they are shown and
 left unanswered). ``training.m.max_evaluations`` is the demo's budget; ``[task]`` and
 ``[acquisition]`` take the config's overrides, ``[screen] px_per_deg`` the config's
-``px_per_deg``. The result is written as ``<out>/demo/protocols/demo-study.toml``
+``px_per_deg``, then ``overrides`` set any setting by dotted key (``_keys.py``). The
+result is written as ``<out>/demo/protocols/demo-study.toml``
 (self-contained: questionnaires and bounds inline), because the engine loads
 protocols by file name; the able-bodied participants run it.
 
@@ -28,6 +29,7 @@ from typing import Any
 from server.protocol import Protocol, ProtocolError, load_protocol
 
 from ._config import AMPUTEE_PROTOCOL_FILE, PROTOCOL_FILE, DemoConfig
+from ._keys import UnknownKeyError, apply_overrides
 from ._toml import dumps
 
 STUDY_KINDS = ("free_space", "force_field")
@@ -71,6 +73,10 @@ def demo_protocol(cfg: DemoConfig) -> Protocol:
     doc["acquisition"] = {**doc["acquisition"], **cfg.acquisition}
     if cfg.px_per_deg is not None:
         doc["screen"] = {**doc["screen"], "px_per_deg": cfg.px_per_deg}
+    try:
+        apply_overrides(doc, cfg.overrides)
+    except UnknownKeyError as exc:
+        raise DemoSettingsError(str(exc)) from None
     return _validate(doc, "demo protocol")
 
 

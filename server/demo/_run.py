@@ -1,36 +1,40 @@
-"""The in-silico study: every participant (in worker processes), then the analysis.
+"""The in-silico study: every participant as a task on Dask, then the analysis.
 
 ``run_demo(cfg)``:
 
 1. checks ``<out>/demo/config.json`` (a demo continued in the same ``out`` must have
    the same settings) and writes the demo's protocols (the study's and, with the
    amputee, the amputee's: ``_protocol.py``);
-2. runs the participants (``_participant.run_participant``) on ``cfg.workers``
-   spawned processes (one participant each at a time; M's training then uses one
-   thread, so two workers fill two cores), their progress messages going through a
-   queue to ``on_message`` (default: the printer's lines);
-3. analyses the participants' sessions (``server.analysis.analyze``) into
-   ``<out>/demo/analysis/`` and each session folder, and prints the table.
+2. runs the participants (``_participant.run_participant``) as tasks on Dask
+   (``server.cluster``): an embedded cluster of ``cfg.workers`` single-threaded worker
+   processes (one participant each at a time; M's training then uses one thread, so
+   two workers fill two cores), or the scheduler at ``cfg.scheduler``. Their progress
+   messages come back as Dask events to ``on_message`` (default: the printer's
+   lines). With one worker and no scheduler everything runs in this process (M's
+   training may then use two threads). A worker that dies mid-participant makes the
+   scheduler run that participant again, which continues the session the dead
+   worker left; a participant that fails is named in the DemoRunError, after the
+   others have finished;
+3. analyses the participants' sessions (``server.analysis.analyze``, on the same
+   client) into ``<out>/demo/analysis/`` and each session folder, and prints the table.
 
 Each session is written by the engine as it runs, so a demo killed half-way leaves
-valid sessions; run it again with the same ``out`` to continue them.
+valid sessions; run it again with the same ``out`` to continue them (finished
+participants are recognised from their stores and not run again).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
-import os
-import queue
-import threading
 import time
 import traceback
-from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
-from multiprocessing import get_context
 from typing import Any
 
 from server.analysis import AnalysisConfig, AnalysisOutput, analyze, study_table
+from server.cluster import Report, TasksFailedError, open_client, run_tasks
 from server.protocol import Protocol
 
 from ._config import DemoConfig, ParticipantSpec, participant_specs
@@ -40,8 +44,6 @@ from ._progress import ProgressPrinter
 from ._protocol import DemoSettingsError, demo_protocols, study_blocks, write_protocol
 
 CONFIG_FILE = "config.json"
-
-_QUEUE: Any = None  # the worker's progress queue (set by _init_worker)
 
 
 @dataclass(frozen=True)
@@ -53,45 +55,33 @@ class DemoResult:
     analysis_wall_s: float
 
 
-def _init_worker(q: Any, parent_pid: int | None = None) -> None:
-    global _QUEUE
-    _QUEUE = q
-    if parent_pid is not None:
-        threading.Thread(
-            target=watch_parent, args=(parent_pid,), name="demo-parent-watch", daemon=True
-        ).start()
-
-
-def watch_parent(
-    parent_pid: int,
-    *,
-    period_s: float = 1.0,
-    exit_fn: Callable[[int], None] = os._exit,
-    ppid: Callable[[], int] = os.getppid,
-    wait: Callable[[float], bool] | None = None,
-) -> None:
-    """End this worker once ``parent_pid`` is no longer its parent (the demo was killed).
-
-    A spawned pool worker outlives a killed parent and would go on simulating into the
-    data root; the sessions it leaves are valid (the store survives SIGKILL), so exiting
-    at once loses at most the last moments of a trial. ``wait`` (default: an Event's
-    wait) paces the polling; tests inject ``ppid``, ``exit_fn`` and ``wait``.
-    """
-    pause = wait if wait is not None else threading.Event().wait
-    while True:
-        if ppid() != parent_pid:
-            exit_fn(3)
-            return
-        pause(period_s)
-
-
-def _worker(spec: ParticipantSpec, cfg: DemoConfig) -> ParticipantOutcome:
+def participant_task(spec: ParticipantSpec, cfg: DemoConfig, report: Report) -> ParticipantOutcome:
+    """One participant on a Dask worker (one thread: a worker per core)."""
     try:
-        return run_participant(spec, cfg, _QUEUE.put, threads=1)
+        return run_participant(spec, cfg, report, threads=1)
     except Exception as exc:
-        # Not every exception pickles back to the parent (e.g. ProtocolError): send text.
+        # Not every exception pickles back to the client (e.g. ProtocolError): send text.
         tb = "".join(traceback.format_exception(exc))
         raise DemoRunError(f"participant {spec.code}: {type(exc).__name__}: {exc}\n{tb}") from None
+
+
+@contextlib.contextmanager
+def demo_client(cfg: DemoConfig, n_tasks: int) -> Iterator[Any]:
+    """The Dask client of ``cfg`` for ``n_tasks`` tasks (None: run in this process)."""
+    if cfg.scheduler is None and min(cfg.workers, n_tasks) == 1:
+        yield None
+        return
+    with open_client(cfg.scheduler, min(cfg.workers, n_tasks)) as client:
+        yield client
+
+
+def tasks_failed(exc: TasksFailedError, what: str) -> DemoRunError:
+    """The demo's error for failed tasks: each named, and how to go on."""
+    lines = [f"{f.name}: {f.reason}" for f in exc.failures]
+    return DemoRunError(
+        f"{len(lines)} {what} did not finish ({'; '.join(lines)}); the sessions written"
+        " so far are kept: run the same command again to continue them"
+    )
 
 
 def _check_config(cfg: DemoConfig, paths: DemoPaths) -> None:
@@ -122,38 +112,19 @@ def prepare_demo(cfg: DemoConfig, paths: DemoPaths) -> dict[str, Protocol]:
 
 
 def _run_participants(
-    specs: list[ParticipantSpec], cfg: DemoConfig, on_message: Callable[[dict], None]
+    specs: list[ParticipantSpec],
+    cfg: DemoConfig,
+    on_message: Callable[[dict], None],
+    client: Any,
 ) -> list[ParticipantOutcome]:
-    if cfg.workers == 1 or len(specs) == 1:
+    if client is None:
         # In this process: M's training may use both cores.
         return [run_participant(s, cfg, on_message, threads=2) for s in specs]
-    ctx = get_context("spawn")
-    q = ctx.Queue()
-    stop = threading.Event()
-
-    def drain() -> None:
-        while not stop.is_set() or not q.empty():
-            try:
-                on_message(q.get(timeout=0.2))
-            except queue.Empty:
-                continue
-
-    pump = threading.Thread(target=drain, name="demo-progress", daemon=True)
-    pump.start()
-    out: dict[str, ParticipantOutcome] = {}
+    tasks = [(s.code, (s, cfg)) for s in specs]
     try:
-        with ProcessPoolExecutor(
-            min(cfg.workers, len(specs)),
-            mp_context=ctx,
-            initializer=_init_worker,
-            initargs=(q, os.getpid()),
-        ) as pool:
-            futs = {pool.submit(_worker, s, cfg): s.code for s in specs}
-            for fut in as_completed(futs):
-                out[futs[fut]] = fut.result()
-    finally:
-        stop.set()
-        pump.join(5.0)
+        out = run_tasks(client, participant_task, tasks, on_message)
+    except TasksFailedError as exc:
+        raise tasks_failed(exc, "participant(s)") from None
     return [out[s.code] for s in specs]
 
 
@@ -178,22 +149,25 @@ def run_demo(
     say(
         f"demo: {len(specs)} virtual participants ({cfg.participants} able-bodied"
         f"{', 1 amputee-like' if cfg.amputee else ''}), {cfg.trials_per_block} trials per"
-        f" block, M trained with {cfg.evaluations} evaluations, {cfg.workers} worker(s),"
+        f" block, M trained with {cfg.evaluations} evaluations,"
+        f" {cfg.scheduler or f'{cfg.workers} worker(s)'},"
         f" data root {cfg.out}"
     )
-    outcomes = _run_participants(specs, cfg, on_message or printer)
-    t1 = time.perf_counter()
-    analysis = None
-    if cfg.analyze:
-        say("analysing the sessions ...")
-        analysis = analyze(
-            [o.folder for o in outcomes],
-            paths.analysis,
-            config=AnalysisConfig(mi_stride=cfg.mi_stride, workers=cfg.workers),
-            title=f"In-silico study: {len(specs)} virtual participants",
-            progress=say,
-        )
-        say(study_table(analysis.study))
+    with demo_client(cfg, len(specs)) as client:
+        outcomes = _run_participants(specs, cfg, on_message or printer, client)
+        t1 = time.perf_counter()
+        analysis = None
+        if cfg.analyze:
+            say("analysing the sessions ...")
+            analysis = analyze(
+                [o.folder for o in outcomes],
+                paths.analysis,
+                config=AnalysisConfig(mi_stride=cfg.mi_stride, workers=cfg.workers),
+                title=f"In-silico study: {len(specs)} virtual participants",
+                progress=say,
+                client=client,
+            )
+            say(study_table(analysis.study))
     t2 = time.perf_counter()
     say(
         f"demo done in {t2 - t0:.0f} s (participants {t1 - t0:.0f} s, analysis {t2 - t1:.0f} s)"

@@ -1,4 +1,6 @@
-"""Demo workers end when the demo process is killed (they would go on simulating)."""
+"""The demo's Dask workers end when the demo process is killed (they would go on
+simulating into the data root). distributed's nanny ties each worker process to its
+parent; this checks it for the embedded cluster the demo opens (``open_client``)."""
 
 from __future__ import annotations
 
@@ -12,65 +14,22 @@ from pathlib import Path
 
 import pytest
 
-from server.demo._run import watch_parent
-
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_watch_parent_exits_once_the_parent_changes() -> None:
-    parents = iter([100, 100, 100, 1])  # reparented to init after the third poll
-    exits: list[int] = []
-    waits: list[float] = []
-    watch_parent(
-        100,
-        period_s=0.5,
-        exit_fn=exits.append,
-        ppid=lambda: next(parents),
-        wait=lambda s: waits.append(s) or False,
-    )
-    assert exits == [3]
-    assert waits == [0.5, 0.5, 0.5]
-
-
-def test_watch_parent_keeps_polling_while_the_parent_lives() -> None:
-    calls = {"n": 0}
-
-    def ppid() -> int:
-        calls["n"] += 1
-        if calls["n"] > 5:
-            raise StopIteration  # end the otherwise endless loop of the test
-        return 42
-
-    with pytest.raises(StopIteration):
-        watch_parent(
-            42, exit_fn=lambda code: pytest.fail("exited"), ppid=ppid, wait=lambda s: False
-        )
-    assert calls["n"] == 6
-
-
-@pytest.mark.timeout(60)
+@pytest.mark.timeout(120)
 def test_a_worker_of_a_killed_demo_ends(tmp_path: Path) -> None:
-    # A parent that starts one worker with the demo's initializer, prints the worker's
-    # pid and blocks; the worker blocks too. Nothing here sleeps: the test waits on
-    # the pipe and on the worker's pidfd.
+    # A parent that opens the demo's embedded cluster with one worker, prints the
+    # worker's pid and blocks. Nothing here sleeps: the test waits on the pipe and on
+    # the worker's pidfd.
     script = textwrap.dedent(
         """
-        import os, sys, threading
-        from concurrent.futures import ProcessPoolExecutor
-        from multiprocessing import get_context
-        import server.demo._run as run
-
-        def work():
-            run._QUEUE.put(os.getpid())
-            threading.Event().wait()
+        import os, threading
+        from server.cluster import open_client
 
         if __name__ == "__main__":
-            ctx = get_context("spawn")
-            q = ctx.Queue()
-            with ProcessPoolExecutor(1, mp_context=ctx, initializer=run._init_worker,
-                                     initargs=(q, os.getpid())) as pool:
-                pool.submit(work)
-                print(q.get(timeout=30), flush=True)
+            with open_client(workers=1) as client:
+                print(client.submit(os.getpid, pure=False).result(), flush=True)
                 threading.Event().wait()
         """
     )
@@ -83,12 +42,13 @@ def test_a_worker_of_a_killed_demo_ends(tmp_path: Path) -> None:
     try:
         assert proc.stdout is not None
         worker = int(proc.stdout.readline())
+        assert worker != proc.pid
         fd = os.pidfd_open(worker)
         try:
             proc.send_signal(signal.SIGKILL)
             proc.wait(10)
             # A pidfd becomes readable when its process ends.
-            ready, _, _ = select.select([fd], [], [], 10.0)
+            ready, _, _ = select.select([fd], [], [], 30.0)
             assert ready, "the worker outlived the killed demo"
         finally:
             os.close(fd)
