@@ -7,11 +7,12 @@
   ``--repeat`` runs after compilation), against the readable ``simulate`` on a prefix;
 - throughput: the training cost of ``--trials`` trials of ``--trial-seconds`` each (the
   bench input at different phases, the size of the default training split), ns per
-  trial-step, for each candidate side by side: the sequential kernel (``cost_batch``,
-  one trial after the other), the lock-step kernel (``cost_lockstep``) with several
-  lane counts, and both split into 2 groups on 2 threads (as ``MObjective`` does).
-  Wall and CPU (process) time are printed: on a shared machine the CPU time is the
-  fairer figure. Goals (issues 2 and 16): ratio >= 100x, <= 300 ns per trial-step.
+  trial-step: the sequential kernel (``cost_batch``, one trial after the other) on one
+  thread, and split into 2 groups on 2 threads (as ``MObjective`` does). Wall and CPU
+  (process) time are printed: on a shared machine the CPU time is the fairer figure.
+  The candidates tried and rejected for the training (lock-step trials, ``prange``,
+  fastmath) and their figures are in docs/kernels.md.
+  Goals (issues 2 and 16): ratio >= 100x, <= 300 ns per trial-step.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def main(argv: list[str]) -> int:
     from concurrent.futures import ThreadPoolExecutor
 
     from server.intent import build_m_model, simulate
-    from server.kernels import cost_batch, cost_lockstep, lanes_for, simulate_batch
+    from server.kernels import cost_batch, simulate_batch
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     model = build_m_model()
@@ -94,9 +95,6 @@ def main(argv: list[str]) -> int:
     half = args.trials // 2
     groups = [(eb[: st[half]], qb[: st[half]], st[: half + 1]),
               (eb[st[half]:], qb[st[half]:], st[half:] - st[half])]  # fmt: skip
-    t0 = time.perf_counter()
-    cost_lockstep(model, eb[:80], qb[:80], np.array([0, 40, 80]), 40)
-    print(f"lock-step kernel compile/load: {time.perf_counter() - t0:.2f} s")
     print(
         f"throughput: {args.trials} trials x {args.trial_seconds:.0f} s = {steps} "
         "trial-steps per evaluation"
@@ -108,19 +106,6 @@ def main(argv: list[str]) -> int:
             pool.map(lambda g: cost_batch(model, g[0], g[1], g[2], 40), groups)
         ),
     }
-    for lanes in sorted({4, 8, lanes_for(args.trials), args.trials}):
-        cands[f"lock-step, {lanes} lanes, 1 thread"] = lambda lanes=lanes: cost_lockstep(
-            model, eb, qb, st, 40, lanes=lanes
-        )
-    cands["lock-step, 2 groups on 2 threads (MObjective)"] = lambda: list(
-        pool.map(lambda g: cost_lockstep(model, g[0], g[1], g[2], 40), groups)
-    )
-    ref = cost_batch(model, eb, qb, st, 40)
-    got = cost_lockstep(model, eb, qb, st, 40)
-    print(
-        f"  lock-step vs sequential: SSE q_f relative difference "
-        f"{abs(got[0] - ref[0]) / abs(ref[0]):.1e}"
-    )
     base = None
     best_ns = float("inf")
     for name, fn in cands.items():

@@ -2,7 +2,6 @@
 
     impedance-lab bench train [--dataset DIR] [--evaluations 5000] [--threads 2]
                               [--preset default|paper] [--readable-rows 50] [--out M.json]
-                              [--kernel sequential|lockstep]
 
 Default dataset: ``synthesize_dataset(seed=0, profile="able")`` (the same as
 ``impedance-lab dataset synth --seed 0``) in a temporary folder. Prints the kernel's
@@ -39,7 +38,6 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--evaluations", type=int, default=5000)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--restarts", type=int, default=1)
-    ap.add_argument("--kernel", default="sequential", choices=["lockstep", "sequential"])
     ap.add_argument("--preset", default="default")
     ap.add_argument("--readable-rows", type=int, default=50)
     ap.add_argument("--readable-evaluations", type=int, default=20)
@@ -80,7 +78,6 @@ def main(argv: list[str]) -> int:
         threads=args.threads,
         restarts=args.restarts,
         start=start,
-        kernel=args.kernel,
     )
     print(f"start: {args.start}")
     model = build_m_model(settings.base)
@@ -92,33 +89,22 @@ def main(argv: list[str]) -> int:
         f"training split: {len(rows.positions)} trials, {n_rows} feature rows, "
         f"{steps * 1e-3:.1f} s simulated = {steps} steps of 1 ms per evaluation"
     )
-    print(
-        f"cores visible: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f}; "
-        f"training kernel: {args.kernel}"
-    )
+    print(f"cores visible: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f}")
 
     x0 = space.from_p(model.p)
-    per_eval = {}
-    costs = {}
-    for kern in ("sequential", "lockstep"):
-        for th in sorted({1, args.threads}):
-            with MObjective(model, rows, space, threads=th, kernel=kern) as f:
-                costs[kern] = f(x0)  # compile or load the cache
-                t1, c1 = time.perf_counter(), time.process_time()
-                for _ in range(5):
-                    f(x0)
-                per_eval[kern, th] = (time.perf_counter() - t1) / 5
-                cpu = (time.process_time() - c1) / 5
-            print(
-                f"kernel {kern:10s}, {th} thread(s): {per_eval[kern, th] * 1e3:8.1f} ms/"
-                f"evaluation wall, {cpu * 1e3:8.1f} ms CPU, "
-                f"{per_eval[kern, th] / steps * 1e9:7.0f} ns/trial-step wall"
-            )
-    print(
-        f"cost at the default point: sequential {costs['sequential']:.12f}, lockstep "
-        f"{costs['lockstep']:.12f} rad (relative difference "
-        f"{abs(costs['lockstep'] - costs['sequential']) / costs['sequential']:.1e})"
-    )
+    for th in sorted({1, args.threads}):
+        with MObjective(model, rows, space, threads=th) as f:
+            f(x0)  # compile or load the cache
+            t1, c1 = time.perf_counter(), time.process_time()
+            for _ in range(5):
+                f(x0)
+            w_eval = (time.perf_counter() - t1) / 5
+            cpu = (time.process_time() - c1) / 5
+        print(
+            f"cost at the default point, {th} thread(s): {w_eval * 1e3:8.1f} ms/evaluation "
+            f"wall, {cpu * 1e3:8.1f} ms CPU; {w_eval / steps * 1e9:5.0f} ns/trial-step wall, "
+            f"{cpu / steps * 1e9:5.0f} CPU"
+        )
 
     e = rows.e[: args.readable_rows]
     q0 = float(rows.q_rad[0])
@@ -170,7 +156,9 @@ def main(argv: list[str]) -> int:
     ns = wall / (n_eval * steps) * 1e9
     print(
         f"where the time goes: {n_eval} evaluations x {steps * 1e-3:.1f} s simulated x "
-        f"{ns:.0f} ns per 1 ms step (wall, {args.threads} threads) = {wall:.0f} s"
+        f"{ns:.0f} ns per 1 ms step (wall, {args.threads} threads) = {wall:.0f} s; CPU "
+        f"{cpu / (n_eval * steps) * 1e9:.0f} ns per trial-step (the whole process: "
+        "kernel, annealer, threads)"
     )
     goal = 60.0
     if wall > goal:
@@ -184,8 +172,10 @@ def main(argv: list[str]) -> int:
             "a stalled best cost, or more cores (the cost splits by trial)."
         )
     print(
-        f"train M ({args.kernel}): {n_eval} evaluations in {wall:.1f} s wall (goal < {goal:.0f} s: "
-        f"{'met' if wall < goal else 'NOT met'}), {n_eval / wall:.1f} evaluations/s, "
-        f"kernel {ratio:.0f}x the readable framework"
+        f"train M: {n_eval} evaluations in {wall:.1f} s wall, {cpu:.1f} s CPU (goal < "
+        f"{goal:.0f} s wall: {'met' if wall < goal else 'NOT met'}), {n_eval / wall:.2f} "
+        f"evaluations/s wall, {n_eval / cpu:.2f} per CPU-second, validation RMSE q_f "
+        f"{ev['validation']['rmse_q_f_rad']:.4f} rad, kernel {ratio:.0f}x the readable "
+        "framework"
     )
     return 0

@@ -3,9 +3,7 @@
 The same step as the readable ``server.intent.m_step``, ordered over arrays and
 compiled; the equations themselves are the shared ``register_jitable`` functions
 of ``server.mtu``, ``server.dynamics`` and ``server.control``. ``C_*``: the entries of
-the result vector (``N_COST``) of ``cost_batch``. ``cost_lockstep``: the same cost
-with the trials in lock-step, vectorised over trials (the training's fast path,
-docs/kernels.md).
+the result vector (``N_COST``) of ``cost_batch``.
 """
 
 from ._batch import cost_batch, simulate_batch
@@ -26,7 +24,6 @@ from ._layout import (
     N_OUT,
     N_STATE,
 )
-from ._lockstep import cost_lockstep, lanes_for
 
 __all__ = [
     "C_D_VIOL",
@@ -45,7 +42,5 @@ __all__ = [
     "N_STATE",
     "MController",
     "cost_batch",
-    "cost_lockstep",
-    "lanes_for",
     "simulate_batch",
 ]

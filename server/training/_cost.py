@@ -44,7 +44,6 @@ from server.kernels import (
     C_SSE_QR,
     N_COST,
     cost_batch,
-    cost_lockstep,
 )
 from server.mtu import equations as eq
 from server.mtu import mtu_kinematics
@@ -58,11 +57,6 @@ N_GROUPS = 2
 _MAX_COLS = (C_MAX_TENDON_STRAIN, C_MAX_ABS_TAU_F, C_NONFINITE)
 _I = {n: i for i, n in enumerate(("l_ce_opt", "dW_des", "dW_asc", "l_see0"))}
 Signal = Literal["q_f", "q_r"]
-# "sequential" (the default): one trial after the other (``cost_batch``, libm's exp/log);
-# "lockstep": the trials of a group advance together (``cost_lockstep``, vectorised
-# over trials, polynomial exp/log). Same cost to ~1e-8 relative, but measured slower
-# on this machine so far: not the default (docs/kernels.md, benchmarks/RESULTS.md).
-Kernel = Literal["lockstep", "sequential"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,7 +149,7 @@ class MObjective:
     """cost(x) for unit-box coordinates x; ``parts(x)`` for the breakdown.
 
     ``threads`` > 1 evaluates the groups in a thread pool; call ``close()`` (or use as a
-    context manager) to release it. ``kernel``: see ``Kernel``.
+    context manager) to release it.
     """
 
     def __init__(
@@ -171,13 +165,9 @@ class MObjective:
         x_ref: np.ndarray | None = None,
         threads: int = 2,
         steps_per_row: int = 40,
-        kernel: Kernel = "sequential",
     ) -> None:
         if signal not in ("q_f", "q_r"):
             raise ValueError(f"signal: expected 'q_f' or 'q_r', got {signal!r}")
-        if kernel not in ("lockstep", "sequential"):
-            raise ValueError(f"kernel: expected 'lockstep' or 'sequential', got {kernel!r}")
-        self.kernel = kernel
         if rows.e.ndim != 2 or rows.e.shape[1] != 2:
             raise ValueError(
                 f"rows.e: expected the 2 MTU inputs (extensor, flexor) per row, got shape "
@@ -212,10 +202,8 @@ class MObjective:
     def raw(self, p: np.ndarray) -> np.ndarray:
         """The kernel's C_* vector over all groups (sums; maxima where a maximum)."""
 
-        fn = cost_lockstep if self.kernel == "lockstep" else cost_batch
-
         def one(g: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-            return fn(self.model, g[0], g[1], g[2], self.steps_per_row, p)
+            return cost_batch(self.model, g[0], g[1], g[2], self.steps_per_row, p)
 
         parts = (
             list(self._pool.map(one, self.groups)) if self._pool else [one(g) for g in self.groups]

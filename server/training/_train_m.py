@@ -20,7 +20,7 @@ from server.protocol import MtuBounds, MtuStart
 
 from ._anneal import TUNED, AnnealSettings
 from ._chains import anneal_chains, chain_budgets
-from ._cost import REJECT_COST_RAD, Kernel, MObjective, Penalties, Signal
+from ._cost import REJECT_COST_RAD, MObjective, Penalties, Signal
 from ._dataset import TrainingDataset, TrialRows
 from ._progress import ProgressFn
 from ._space import parameter_space
@@ -52,8 +52,6 @@ class MSettings(BaseModel):
     penalties: PenaltySettings = PenaltySettings()
     threads: Annotated[int, Field(ge=1, le=64)] = 2
     restarts: Annotated[int, Field(ge=1, le=64)] = 1
-    # the cost kernel: one trial after the other (default) or trials in lock-step
-    kernel: Kernel = "sequential"
     base: MConfig = MConfig()
     start: MtuStart | None = None
 
@@ -126,7 +124,6 @@ def train_m(
     x_start = x0 if s.start is None else start_coordinates(s.start, space, s.base)
     pen = Penalties(**s.penalties.model_dump())
     kw = {"signal": s.signal, "constraints": bounds.constraints, "penalties": pen, "x_ref": x0}
-    kw["kernel"] = s.kernel
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
     with MObjective(model, m_rows(dataset, "train"), space, threads=threads, **kw) as obj:  # type: ignore[arg-type]
@@ -160,7 +157,6 @@ def train_m(
             "evaluations": out.evaluations,
             "message": out.chains[out.best].message,
             "threads": s.threads,
-            "kernel": s.kernel,
             "restarts": s.restarts,
             "parallelism": (
                 f"{s.restarts} independent chains in parallel threads, "

@@ -136,20 +136,3 @@ def test_rows_must_hold_the_two_mtu_inputs(setup, tiny_dataset) -> None:
     all_channels = load_dataset(tiny_dataset).rows("train")  # 8 columns: a silent misuse
     with pytest.raises(ValueError, match="2 MTU inputs"):
         MObjective(model, all_channels, space)
-
-
-def test_lockstep_kernel_gives_the_sequential_cost(setup):
-    # MObjective(kernel="lockstep") at the default point of the tiny dataset: the same
-    # breakdown as the sequential kernel (counters equal, RMSE within the lock-step
-    # kernel's tolerance, docs/kernels.md)
-    _, model, space, rows = setup
-    x0 = space.from_p(model.p)
-    with MObjective(model, rows, space, threads=1) as seq:
-        a = seq.parts(x0)
-    with MObjective(model, rows, space, threads=2, kernel="lockstep") as lock:
-        b = lock.parts(x0)
-    assert a.raw[2:7] == b.raw[2:7]
-    assert b.rmse_qf_rad == pytest.approx(a.rmse_qf_rad, rel=5e-8)
-    assert b.cost == pytest.approx(a.cost, rel=5e-8)
-    with pytest.raises(ValueError, match="kernel"):
-        MObjective(model, rows, space, threads=1, kernel="fast")  # type: ignore[arg-type]
