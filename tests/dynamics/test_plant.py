@@ -70,6 +70,23 @@ def test_readable_step_equals_scalar_step() -> None:
     assert (s.q_rad, s.dq_rad_s) == (q, dq)
 
 
+def _settle_steps(c: JointCoefficients, k: float, d: float, decay: float) -> int:
+    """Steps in which the slowest mode of the PD loop decays by e^-decay, and at least
+    15 s (near critical damping the decay carries a factor 1 + rate t).
+
+    Gravity is compensated only at q_r, so about q_r the loop's stiffness is K + g'(q)
+    and g' reaches -max|g'| = -hypot(g_cos, g_sin): the slowest decay rate [1/s] is that
+    of the linear loop (M, D, K - max|g'|), (D - sqrt(D² - 4 K M)) / 2M when overdamped,
+    D / 2M otherwise. Bounding it with K alone (omega, zeta) overstates it up to fourfold:
+    at omega = 5 rad/s, zeta = 2, without armature it is 0.31 1/s, not 1.25 1/s.
+    """
+    m = c.inertia_kg_m2
+    k_lo = k - math.hypot(c.g_cos_nm, c.g_sin_nm)
+    disc = d * d - 4.0 * k_lo * m
+    rate_1_s = (d - math.sqrt(disc)) / (2.0 * m) if disc > 0.0 else d / (2.0 * m)
+    return math.ceil(max(15.0, decay / rate_1_s) / DT_S)
+
+
 def _pd_settle(c: JointCoefficients, k: float, d: float, q_r: float, q0: float, dq0: float, n: int):
     """PD law about a fixed q_r with gravity compensation at q_r (the laws of §3.6/3.7
     reduce to this for a constant intent). Returns final state and the Lyapunov
@@ -94,10 +111,10 @@ def _pd_settle(c: JointCoefficients, k: float, d: float, q_r: float, q0: float, 
     return q, dq, energy
 
 
-# Parametrised by natural frequency and damping ratio so every example settles in the
-# simulated time: decay rate >= min(zeta omega, omega/(2 zeta)) >= 0.8 1/s over 15 s.
-# K >= M omega² >= 0.62 * 16 ≈ 10; for K > max|g'| = m g0 |r| = 11.65 N·m/rad the
-# equilibrium is unique; we take omega >= 5 rad/s (K >= 15.5).
+# Parametrised by natural frequency and damping ratio; each example is simulated until
+# its slowest mode has decayed by e^-14, at least 15 s (`_settle_steps`: 15 s to 45 s).
+# K >= M omega² >= 0.62 * 25 = 15.5 N·m/rad > max|g'| = m g0 |r| = 11.65 N·m/rad, so the
+# equilibrium is unique (omega >= 5 rad/s).
 @given(
     armature=st.booleans(),
     omega=st.floats(5.0, 40.0),
@@ -111,9 +128,9 @@ def test_pd_closed_loop_settles_with_non_increasing_energy(armature, omega, zeta
     c = COEFFS[armature]
     m = c.inertia_kg_m2
     k, d = m * omega**2, 2.0 * zeta * omega * m
-    q, dq, energy = _pd_settle(c, k, d, q_r, q0, dq0, 15000)
+    q, dq, energy = _pd_settle(c, k, d, q_r, q0, dq0, _settle_steps(c, k, d, 14.0))
     # q = q_r is the equilibrium (g is compensated at q_r) and the only one since
-    # K > max|g'|; e^-12 decay of a state of order 1 leaves < 1e-4.
+    # K > max|g'|; e^-14 decay of a state of order 3 leaves < 1e-5.
     assert abs(q - q_r) < 1e-4 and abs(dq) < 1e-3
     # dV/dt = -D dq² <= 0 in continuous time (the soft limits only remove energy while
     # q0 starts inside them; V omits their spring, which is <= V with it). Symplectic
