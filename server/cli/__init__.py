@@ -24,6 +24,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "train",
     "evaluate",
     "demo",
+    "sweep",
     "analyze",
     "export",
     "users",

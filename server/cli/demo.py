@@ -53,9 +53,41 @@ def register(sub: argparse._SubParsersAction) -> None:
         " the paper does not give its scale); sets the contact distance of cursor and"
         " target in degrees",
     )
-    p.add_argument("--workers", type=int, default=2, help="participant processes")
+    add_cluster_options(p)
     p.add_argument("--no-analysis", action="store_true", help="run the sessions only")
     p.set_defaults(func=run)
+
+
+def add_cluster_options(p: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler`` (the demo's and the sweep's)."""
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes of the embedded Dask cluster (default: the cores;"
+        " 1: everything in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="a running Dask scheduler (e.g. tcp://host:8786) instead of the embedded"
+        " cluster; its workers must see --out at the same path",
+    )
+
+
+def cluster_settings(args: argparse.Namespace) -> dict:
+    out: dict = {"scheduler": args.scheduler}
+    if args.workers is not None:
+        out["workers"] = args.workers
+    return out
+
+
+def config_error(exc: Exception) -> ValueError:
+    """A DemoConfig validation error as the option it came from."""
+    err = exc.errors()[0]  # type: ignore[attr-defined]
+    field = "--" + str(err["loc"][0]).replace("_", "-")
+    return ValueError(f"{field}: {err['msg']}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,12 +105,10 @@ def run(args: argparse.Namespace) -> int:
             evaluations=args.evaluations,
             strategy=args.strategy,
             px_per_deg=args.px_per_deg,
-            workers=args.workers,
             analyze=not args.no_analysis,
+            **cluster_settings(args),
         )
     except ValidationError as exc:
-        err = exc.errors()[0]
-        field = "--" + str(err["loc"][0]).replace("_", "-")
-        raise ValueError(f"{field}: {err['msg']}") from None
+        raise config_error(exc) from None
     run_demo(cfg, say=lambda line: print(line, flush=True))
     return 0

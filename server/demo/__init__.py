@@ -10,7 +10,9 @@ runs, then analyse them all (``server.analysis``). See docs/analysis.md.
 - :func:`demo_protocol` -- the paper's protocol reduced to the study's blocks (the
   able-bodied participants'); :func:`amputee_protocol` -- the same with the paper's
   changes for its amputee; :func:`demo_protocols` -- both, by file name;
-- :class:`HeadlessEngine`, :func:`controller_from_model` -- the engine's seams.
+- :class:`HeadlessEngine`, :func:`controller_from_model` -- the engine's seams;
+- :class:`Sweep`, :func:`run_sweep` -- the study over a grid of settings
+  (``impedance-lab sweep``); :func:`check_key` -- protocol settings by dotted key.
 """
 
 from ._config import (
@@ -23,6 +25,7 @@ from ._config import (
     participant_specs,
 )
 from ._engine import DemoRunError, HeadlessEngine, controller_from_model
+from ._keys import UnknownKeyError, apply_overrides, check_key
 from ._participant import DemoPaths, ParticipantOutcome, run_participant
 from ._progress import ProgressPrinter
 from ._protocol import (
@@ -34,11 +37,22 @@ from ._protocol import (
     write_protocol,
 )
 from ._run import DemoResult, run_demo
+from ._sweep import (
+    DEMO_KEYS,
+    PointResult,
+    Sweep,
+    SweepPoint,
+    SweepResult,
+    parse_setting,
+    run_sweep,
+    validate_sweep,
+)
 
 __all__ = [
     "AMPUTEE_PROTOCOL_FILE",
     "DEFAULT_EVALUATIONS",
     "DEFAULT_TICK_HZ",
+    "DEMO_KEYS",
     "PROTOCOL_FILE",
     "DemoConfig",
     "DemoPaths",
@@ -48,14 +62,24 @@ __all__ = [
     "HeadlessEngine",
     "ParticipantOutcome",
     "ParticipantSpec",
+    "PointResult",
     "ProgressPrinter",
+    "Sweep",
+    "SweepPoint",
+    "SweepResult",
+    "UnknownKeyError",
     "amputee_protocol",
+    "apply_overrides",
+    "check_key",
     "controller_from_model",
     "demo_protocol",
     "demo_protocols",
+    "parse_setting",
     "participant_specs",
     "run_demo",
     "run_participant",
+    "run_sweep",
     "study_blocks",
+    "validate_sweep",
     "write_protocol",
 ]
