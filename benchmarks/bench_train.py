@@ -10,7 +10,8 @@ cost per evaluation (1 and N threads), the ratio against the readable framework
 feature rows of the first training trial (the readable step runs at ~10^4 steps/s,
 so 20 whole-training-set evaluations would take minutes), then the whole training
 with its wall and CPU time, evaluations per second and where the time goes.
-Goal (issue 5): under 60 s wall time on a 2-core machine. Headline last.
+Goal (issues 5, 16): the paper's 5000 evaluations in under 60 s wall on a 2-core
+machine; a smaller ``--evaluations`` run is projected to 5000. Headline last.
 """
 
 from __future__ import annotations
@@ -160,22 +161,31 @@ def main(argv: list[str]) -> int:
         f"{cpu / (n_eval * steps) * 1e9:.0f} ns per trial-step (the whole process: "
         "kernel, annealer, threads)"
     )
-    goal = 60.0
-    if wall > goal:
-        need = n_eval * steps * 1e-9
+    # The goal (issue 16) is for the paper's 5000 evaluations; a smaller --evaluations
+    # run is projected at its measured rate. CPU / cores is the wall time the same work
+    # would take with both cores free (the shared machine's wall time is not).
+    goal, paper = 60.0, 5000
+    wall_p, cpu_p = wall * paper / n_eval, cpu * paper / n_eval
+    cores = os.cpu_count() or 1
+    print(
+        f"projected to {paper} evaluations: {wall_p:.0f} s wall at this run's rate, "
+        f"{cpu_p:.0f} s CPU = {cpu_p / cores:.0f} s wall on {cores} free cores"
+    )
+    if wall_p > goal:
         print(
-            f"over budget by {wall / goal:.1f}x. At this rate, 60 s allows "
-            f"{goal / wall * n_eval:.0f} evaluations of the whole split, or "
-            f"{goal / need:.0f} ns/step. Options (not applied; the budget is the paper's): "
-            "a shorter training split (fewer or shorter trials), a coarser training step "
-            "(dt 2 ms halves the steps; the l_CE integrator is implicit), an early stop on "
-            "a stalled best cost, or more cores (the cost splits by trial)."
+            f"over budget by {wall_p / goal:.1f}x ({cpu_p / cores / goal:.1f}x on free cores). "
+            f"60 s for {paper} evaluations needs {goal / (paper * steps) * 1e9:.0f} ns wall "
+            "per trial-step. Options (not applied; the budget is the paper's): a shorter "
+            "training split (fewer or shorter trials), a coarser training step (dt 2 ms "
+            "halves the steps; the l_CE integrator is implicit), an early stop on a "
+            "stalled best cost, or more cores (the cost splits by trial)."
         )
     print(
-        f"train M: {n_eval} evaluations in {wall:.1f} s wall, {cpu:.1f} s CPU (goal < "
-        f"{goal:.0f} s wall: {'met' if wall < goal else 'NOT met'}), {n_eval / wall:.2f} "
-        f"evaluations/s wall, {n_eval / cpu:.2f} per CPU-second, validation RMSE q_f "
-        f"{ev['validation']['rmse_q_f_rad']:.4f} rad, kernel {ratio:.0f}x the readable "
-        "framework"
+        f"train M: {n_eval} evaluations in {wall:.1f} s wall, {cpu:.1f} s CPU, "
+        f"{n_eval / wall:.2f} evaluations/s wall ({n_eval / cpu:.2f} per CPU-second), "
+        f"validation RMSE q_f {ev['validation']['rmse_q_f_rad']:.4f} rad; {paper} "
+        f"evaluations: ~{wall_p:.0f} s wall here, ~{cpu_p / cores:.0f} s on free cores "
+        f"(goal < {goal:.0f} s: {'met' if max(wall_p, cpu_p / cores) < goal else 'NOT met'}); "
+        f"kernel {ratio:.0f}x the readable framework"
     )
     return 0
