@@ -11,6 +11,8 @@ writer stopped) or does not confirm in time:
 - the running activity is paused where it can be (a block); a waiting questionnaire
   stays open, so the protocol does not go on without the record;
 - the caller gets ``AnswersNotStoredError``, never a hang.
+
+``store_submission`` is that path for one submission (``Engine.store_answers``).
 """
 
 from __future__ import annotations
@@ -18,12 +20,17 @@ from __future__ import annotations
 import contextlib
 import sqlite3
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from server.storage import Answer, DuplicateAnswerError, StorageWriterError
+from server.runtime._activity import QuestionnaireClosedError
+from server.storage import Answer, DataRoot, DuplicateAnswerError, StorageWriterError
+
+if TYPE_CHECKING:
+    from server.runtime._faults import FaultLog
+    from server.runtime._runner import SessionRunner
 
 FormKey = tuple[str, str, int, int]  # session, questionnaire, block, occasion
 
@@ -107,3 +114,53 @@ def tell_and_hold(runner: Any, faults: Any, t_s: float, exc: AnswersNotStoredErr
         # A questionnaire cannot pause: it stays open, and the protocol waits for it.
         with contextlib.suppress(Exception):
             act.pause(t_s, runner.session)
+
+
+def store_submission(
+    runner: SessionRunner | None,
+    data_root: DataRoot,
+    session_id: str,
+    answers: Sequence[Answer],
+    *,
+    lock: threading.RLock,
+    now: Callable[[], float],
+    unstored: UnstoredAnswers,
+    faults: FaultLog,
+    timeout_s: float,
+) -> int:
+    """Store one submission of ``session_id`` and wait (at most ``timeout_s``) for the
+    commit; returns the number of items stored. Call under the engine's command lock
+    (``runner``: the open session's, or None); ``lock`` is its live-state lock and
+    ``now()`` the session time (s). The open session's form must be the one waiting
+    and is closed by storing it; any other session gets a short-lived writer."""
+    what = describe_form(answers)
+    try:
+        if runner is not None and runner.session.session_id == session_id:
+            # Checked, stored and closed under the command lock: a skip racing this
+            # submission comes either before (the answers are refused with
+            # QuestionnaireClosedError, nothing stored) or after (the skip is
+            # refused: no questionnaire is waiting) -- never both, never lost
+            # silently. The wait for the commit is bounded (answers_timeout_s).
+            with lock:
+                ref, occasion = runner.questionnaire_open_for(answers)
+            try:
+                fut = runner.session.writer.append_answers(answers, wait=False)
+            except StorageWriterError as exc:  # the writer stopped earlier
+                fut = failed(exc)
+            n = wait_stored(fut, timeout_s, what)
+            with lock:
+                runner.questionnaire_answered(now(), ref, occasion)
+        else:
+            store = data_root.open_session(session_id)
+            with store.writer() as writer:
+                n = wait_stored(writer.append_answers(answers, wait=False), timeout_s, what)
+    except AnswersNotStoredError as exc:
+        unstored.keep(session_id, answers)  # until stored or refused
+        with lock:
+            tell_and_hold(runner, faults, now(), exc)
+        raise
+    except (DuplicateAnswerError, QuestionnaireClosedError):
+        unstored.drop(session_id, answers)  # refused: nothing to keep
+        raise
+    unstored.drop(session_id, answers)
+    return n

@@ -19,28 +19,19 @@ import contextlib
 import logging
 import threading
 from collections.abc import Iterator, Mapping, Sequence
-from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any, assert_never
+from typing import Any
 
-import msgspec
 from pydantic import JsonValue
 
 from server.acquisition.keyboard import VirtualEmgInput
-from server.runtime._act_questionnaire import DeclinedBy
 from server.runtime._act_training import DatasetBuilder
-from server.runtime._activity import CommandRefusedError, QuestionnaireClosedError
+from server.runtime._activity import CommandRefusedError
 from server.runtime._allowed import AllowedCommand, SessionFacts, allowed_commands, refusal
-from server.runtime._answers import (
-    AnswersNotStoredError,
-    UnstoredAnswers,
-    describe_form,
-    failed,
-    tell_and_hold,
-    wait_stored,
-)
+from server.runtime._answers import UnstoredAnswers, store_submission
 from server.runtime._clock import Clock, MonotonicClock
 from server.runtime._config import EngineConfig
+from server.runtime._dispatch import apply_command
 from server.runtime._faults import FaultLog
 from server.runtime._gc import GcMonitor
 from server.runtime._gc import freeze as gc_freeze
@@ -51,50 +42,21 @@ from server.runtime._loop import LoopRunner, TickInfo
 from server.runtime._pump import PublishPump
 from server.runtime._report import Reporter
 from server.runtime._runner import RunnerDeps, SessionRunner
-from server.runtime._select import (
-    ScenePublisher,
-    SourceContext,
-    select_source,
-    session_dataset,
-)
+from server.runtime._select import ScenePublisher, SourceContext, session_dataset
+from server.runtime._snapshot import closed_snapshot, open_snapshot
 from server.runtime._sources import SourceFactory, make_source
 from server.runtime._ticker import Ticker
 from server.runtime.commands import (
-    Abort,
-    AbortAndRepeat,
     Command,
     CommandResult,
     CreateSession,
-    DeclineQuestionnaire,
-    NextStep,
     OpenSession,
-    Pause,
-    Ready,
-    RedoRepetition,
-    Report,
-    Resume,
     Role,
-    ScreenReport,
-    SelectSource,
-    SignalCheck,
-    SkipQuestionnaire,
-    StartAcquisition,
-    StartBlock,
-    StartCalibration,
-    StartCommand,
-    TaskShown,
-    Train,
     is_allowed,
 )
-from server.runtime.payloads import Payload, Snapshot, StaffMessage, make_event, session_info
-from server.runtime.ports import (
-    Publisher,
-    Scene,
-    SessionSummary,
-    StatsReport,
-    Trainer,
-)
-from server.storage import Answer, DataRoot, DuplicateAnswerError, StorageWriterError
+from server.runtime.payloads import Payload, Snapshot, StaffMessage, make_event
+from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport, Trainer
+from server.storage import Answer, DataRoot
 
 _log = logging.getLogger(__name__)
 
@@ -309,62 +271,8 @@ class Engine:
         if isinstance(cmd, CreateSession | OpenSession):
             return self._swap_session(cmd)
         runner = self._current(cmd)
-        match cmd:
-            case SelectSource():
-                t = select_source(self._sources, runner, cmd)
-                runner.session_changed(t)
-                return self._ok(f"source {cmd.kind} connected")
-            case SignalCheck() | StartCalibration() | StartAcquisition() | Train() | StartBlock():
-                return self._start(runner, cmd)
-            case NextStep():
-                return self._start(runner, cmd)
-            case Pause() | Resume() | Abort() | RedoRepetition() | Ready():
-                with self._lock:
-                    runner.control(cmd.type, self._now())
-                return self._ok(cmd.type)
-            case DeclineQuestionnaire() | SkipQuestionnaire():
-                by: DeclinedBy = (
-                    "participant" if isinstance(cmd, DeclineQuestionnaire) else "clinician"
-                )
-                at_utc = datetime.now(UTC).isoformat(timespec="microseconds")
-                with self._lock:
-                    runner.questionnaire_declined(
-                        self._now(), by=by, at_utc=at_utc, ref=cmd.questionnaire_id,
-                        block_index=cmd.block_index, occasion=cmd.occasion, reason=cmd.reason,
-                    )  # fmt: skip
-                outcome = "declined" if by == "participant" else "skipped"
-                return self._ok(f"questionnaire {outcome}")
-            case TaskShown():
-                with self._lock:
-                    runner.task_shown(self._now(), cmd.trial_index)
-                return self._ok("task shown")
-            case ScreenReport():
-                with self._lock:
-                    runner.screen_reported(
-                        self._now(), cmd.model_dump(exclude={"type", "session_id"})
-                    )
-                return self._ok("screen recorded")
-            case AbortAndRepeat():
-                with self._lock:
-                    runner.abort_and_repeat(self._now())
-                return self._ok("trial aborted; it runs again")
-            case Report():
-                with self._lock:  # the analysis reads the store: every sample queued so far
-                    runner.session.flush_rows()
-                runner.session.writer.flush()
-                with self._lock:
-                    runner.start_report(self._now())
-                return self._ok("report started")
-            case _:
-                assert_never(cmd)
-
-    def _start(self, runner: SessionRunner, cmd: StartCommand) -> CommandResult:
-        with self._lock:  # a dataset read from the store must see every sample
-            runner.session.flush_rows()
-        activity = runner.prepare(cmd)  # slow parts, no lock
-        with self._lock:
-            runner.begin(activity, self._now())
-        return self._ok(f"{activity.phase} started")
+        message = apply_command(runner, cmd, lock=self._lock, now=self._now, sources=self._sources)
+        return self._ok(message)
 
     def _ok(self, message: str) -> CommandResult:
         return CommandResult(ok=True, message=message, data=self._brief())
@@ -441,39 +349,12 @@ class Engine:
         ``QuestionnaireClosedError``, nothing stored); storing closes it (the protocol
         continues), so the later ``questionnaire_answered`` call only confirms.
         """
-        what, timeout_s = describe_form(answers), self.config.answers_timeout_s
         with self._command_lock:
-            runner = self.runner
-            try:
-                if runner is not None and runner.session.session_id == session_id:
-                    # Checked, stored and closed under the command lock: a skip racing this
-                    # submission comes either before (the answers are refused with
-                    # QuestionnaireClosedError, nothing stored) or after (the skip is
-                    # refused: no questionnaire is waiting) -- never both, never lost
-                    # silently. The wait for the commit is bounded (answers_timeout_s).
-                    with self._lock:
-                        ref, occasion = runner.questionnaire_open_for(answers)
-                    try:
-                        fut = runner.session.writer.append_answers(answers, wait=False)
-                    except StorageWriterError as exc:  # the writer stopped earlier
-                        fut = failed(exc)
-                    n = wait_stored(fut, timeout_s, what)
-                    with self._lock:
-                        runner.questionnaire_answered(self._now(), ref, occasion)
-                else:
-                    store = self.data_root.open_session(session_id)
-                    with store.writer() as writer:
-                        n = wait_stored(writer.append_answers(answers, wait=False), timeout_s, what)
-            except AnswersNotStoredError as exc:
-                self.unstored.keep(session_id, answers)  # until stored or refused
-                with self._lock:
-                    tell_and_hold(self.runner, self.faults, self._now(), exc)
-                raise
-            except (DuplicateAnswerError, QuestionnaireClosedError):
-                self.unstored.drop(session_id, answers)  # refused: nothing to keep
-                raise
-            self.unstored.drop(session_id, answers)
-            return n
+            return store_submission(
+                self.runner, self.data_root, session_id, answers, lock=self._lock,
+                now=self._now, unstored=self.unstored, faults=self.faults,
+                timeout_s=self.config.answers_timeout_s,
+            )  # fmt: skip
 
     def questionnaire_answered(
         self, session_id: str, questionnaire: str, occasion: int | None = None
@@ -497,35 +378,10 @@ class Engine:
             if runner is None or (
                 session_id is not None and runner.session.session_id != session_id
             ):
-                return Snapshot(
-                    open=False, session_id=session_id, phase="idle", loop=loop,
-                    health=self.health.latest,
-                    allowed_commands=[dict(c) for c in allowed_commands(SessionFacts(open=False))],
-                )  # fmt: skip
-            s = runner.session
-            rp = s.resume_point
-            described = runner.describe()
-            info = session_info({"session_id": s.session_id, **described})
-            last = s.last_progress
-            return Snapshot(
-                **msgspec.structs.asdict(info),
-                open=True,
-                session={**s.describe(), **described},
-                progress=None if last is None else last.to_wire(),
-                progress_by_kind={k: v.to_wire() for k, v in s.progress.items()},
-                state=self.ticker.last_frame,
-                recent_events=[e.to_wire() for e in s.recent_events],
-                faults=self.faults.counts(),
-                fault_summary=self.faults.summary(),
-                results={k: dict(v) for k, v in s.results.items()},
-                loop=loop,
-                health=self.health.latest,
-                publish=dict(self.pump.counters()),
-                samples_written=dict(s.samples_written),
-                resume_point=None if rp is None else {
-                    "block_index": rp.block_index, "trial_index": rp.trial_index,
-                    "clean_shutdown": rp.clean_shutdown,
-                },
+                return closed_snapshot(session_id, loop, self.health.latest)
+            return open_snapshot(
+                runner, state=self.ticker.last_frame, loop=loop, health=self.health.latest,
+                faults=self.faults, publish=dict(self.pump.counters()),
             )  # fmt: skip
 
     def sessions(self) -> list[SessionSummary]:
