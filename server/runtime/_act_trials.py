@@ -15,9 +15,8 @@ once the participant's page has said it shows the task (``task_shown``; a virtua
 participant, which looks at the screen tuple itself, acknowledges at once and
 presses its own Ready after ``VIRTUAL_READ_S`` of reading the instructions).
 
-Pause means pause: the task's clock stops (its time is session time minus the pauses,
-so the dwell, the timeout and ``elapsed_s`` exclude them), the force field is off and
-the plant is held (the controller is not stepped, so nothing moves on any screen
+Pause means pause: the task's clock stops (``_pause_clock``), the force field is off
+and the plant is held (the controller is not stepped, so nothing moves on any screen
 while the clinician attends to the participant); resume continues the same trial.
 The trial row's measures record ``pauses`` and ``paused_s``. ``abort_and_repeat``
 (confirmed by the clinician) closes the running trial as "aborted" with reason
@@ -40,11 +39,12 @@ from server.control import force_field_torque_nm
 from server.protocol import Channels
 from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._intent import IntentControllerLike
+from server.runtime._pause_clock import PauseClock
 from server.runtime._session import LiveSession
 from server.runtime._trial_rows import HeldSignals, fill_state_row
-from server.storage import BlockProgress, Trial
+from server.runtime._trial_store import store_block_progress, store_trial_end, store_trial_start
+from server.runtime._trials_frame import trials_frame
 from server.task import (
-    Phase,
     ReachingConfig,
     ReachingTask,
     Success,
@@ -90,15 +90,12 @@ class Trials(Activity):
         self.task = ReachingTask(config)
         self.sig: Any = HeldSignals(config.start_rad)
         self._u = (math.nan, math.nan)
-        self._tau_ext = 0.0
+        self.tau_ext_nm = 0.0  # the force field's torque at the last step [N m]
         self._trial_t0 = math.nan
         self.results: list[dict[str, Any]] = []
         # The participant's page shows the task (acknowledged); until then no trial starts.
         self.shown = False
-        self._paused_total_s = 0.0  # pauses so far (the task's clock excludes them) [s]
-        self._pause_t0_s = math.nan
-        self._trial_pauses = 0
-        self._trial_paused_s = 0.0
+        self.task_clock = PauseClock()  # the task's clock excludes the pauses
         self._t_start_s = 0.0
         self._width_rad = 2.0 * config.target_radius_px / config.px_per_rad
         self._idx: dict[str, int] = {}
@@ -112,10 +109,6 @@ class Trials(Activity):
         """True while a trial would start but the participant's page has not said it
         shows the task."""
         return not (self.shown or self.waiting or self.done) and self.n_left > 0
-
-    def _task_t(self, t_s: float) -> float:
-        """The task's clock: session time without the pauses [s]."""
-        return t_s - self._paused_total_s
 
     @property
     def n_left(self) -> int:
@@ -158,21 +151,7 @@ class Trials(Activity):
         return {"source": self.normalizer_source, **values}
 
     def _block_progress(self, t_s: float, session: LiveSession, status: str) -> None:
-        s = self.step
-        try:
-            session.writer.block_progress(
-                BlockProgress(
-                    s.block_index,
-                    status,  # type: ignore[arg-type]
-                    t_s,
-                    name=s.block_name,
-                    method=s.method,
-                    condition=s.block_kind,
-                    n_trials=s.block_trials,
-                )
-            )
-        except Exception as exc:
-            session.faults.record("storage", t_s, f"block progress not stored: {exc}")
+        store_block_progress(session, self.step, status, t_s)
 
     # ----- the tick -------------------------------------------------------------------
 
@@ -196,7 +175,7 @@ class Trials(Activity):
             st = self.task.state
             tau_ext = 0.0
             if self.paused:  # the plant is held and no force acts while paused
-                self._tau_ext = 0.0
+                self.tau_ext_nm = 0.0
                 self._row(t, s)
                 continue
             if fv is not None and st.target_visible:
@@ -205,7 +184,7 @@ class Trials(Activity):
                 self.sig = ctrl.step(tau_ext)
             except Exception as exc:
                 s.faults.record("controller", t, f"step: {exc!r}")
-            self._tau_ext = tau_ext
+            self.tau_ext_nm = tau_ext
             if run_task:
                 if not self.task.state.active:
                     if self.pos >= len(self.step.target_indices):
@@ -217,7 +196,7 @@ class Trials(Activity):
                         self._start_trial(t, s)
                 if run_task:
                     events = self.task.step(
-                        self._task_t(t), self.sig.q_f_rad, field_active=tau_ext != 0.0
+                        self.task_clock.task_t(t), self.sig.q_f_rad, field_active=tau_ext != 0.0
                     )
                     if events:
                         self._events(events, t, s)
@@ -239,7 +218,7 @@ class Trials(Activity):
             self._idx,
             self.sig,
             self.task.state,
-            self._tau_ext,
+            self.tau_ext_nm,
             self._u,
             self._width_rad,
             self.step.block_index,
@@ -251,8 +230,8 @@ class Trials(Activity):
     def _start_trial(self, t: float, s: LiveSession) -> None:
         target_index = self.step.target_indices[self.pos]
         self._trial_t0 = t
-        self._trial_pauses, self._trial_paused_s = 0, 0.0
-        events = self.task.start_trial(self._task_t(t), self.trial_index, target_index)
+        self.task_clock.new_trial()
+        events = self.task.start_trial(self.task_clock.task_t(t), self.trial_index, target_index)
         payload = {
             **self._describe_block(),
             # the participant's window and scale (None: no page reported one)
@@ -262,10 +241,7 @@ class Trials(Activity):
             "target_rad": self.config.targets_rad[target_index],
             "target_width_rad": self._width_rad,
         }
-        try:
-            s.writer.start_trial(self.step.block_index, self.trial_index, t, payload=payload)
-        except Exception as exc:
-            s.faults.record("storage", t, f"trial start not stored: {exc}")
+        store_trial_start(s, self.step, self.trial_index, t, payload)
         for ev in events:  # TrialStart: stored above as storage's trial_start event
             rec = ev.to_record()
             rec.pop("kind"), rec.pop("t_s")
@@ -280,19 +256,24 @@ class Trials(Activity):
 
     def _events(self, events: Sequence[TaskEvent], t: float, s: LiveSession) -> None:
         for ev in events:
-            rec = ev.to_record()
-            kind = rec.pop("kind")
-            rec.pop("t_s")
-            s.emit(kind, t, rec, block_index=self.step.block_index, trial_index=self.trial_index)
+            rec = self._emit_task_event(ev, t, s)
             if isinstance(ev, _OUTCOME_EVENTS):
                 self._end_trial(t, s, "success" if isinstance(ev, Success) else "timeout", rec)
+
+    def _emit_task_event(self, ev: TaskEvent, t: float, s: LiveSession) -> dict[str, Any]:
+        """Store and publish one task event of the running trial; returns its record."""
+        rec = ev.to_record()
+        kind = rec.pop("kind")
+        rec.pop("t_s")
+        s.emit(kind, t, rec, block_index=self.step.block_index, trial_index=self.trial_index)
+        return rec
 
     def _end_trial(self, t: float, s: LiveSession, outcome: str, rec: dict[str, Any]) -> None:
         target_index = self.step.target_indices[self.pos]
         measures = {
             "elapsed_s": rec.get("elapsed_s"),
             "near_misses": rec.get("near_misses"),
-            **self._pause_record(),
+            **self.task_clock.record(),
         }
         self._store_trial(t, s, outcome, target_index, measures)
         result = {
@@ -326,43 +307,20 @@ class Trials(Activity):
     def _store_trial(
         self, t: float, s: LiveSession, outcome: str, target_index: int, measures: dict[str, Any]
     ) -> None:
-        measures = {**measures, "screen": s.participant_screen}  # the window it ran in
-        try:
-            s.writer.end_trial(
-                Trial(
-                    self.step.block_index,
-                    self.trial_index,
-                    outcome,
-                    start_t_s=self._trial_t0,
-                    end_t_s=t,
-                    method=self.step.method,
-                    condition=self.step.block_kind,
-                    target_rad=self.config.targets_rad[target_index],
-                    target_width_rad=self._width_rad,
-                    measures=measures,
-                )
-            )
-        except Exception as exc:
-            s.faults.record("storage", t, f"trial end not stored: {exc}")
-
-    def _pause_record(self) -> dict[str, Any]:
-        """How often and how long the current trial was paused (its row's measures)."""
-        return {"pauses": self._trial_pauses, "paused_s": self._trial_paused_s}
+        store_trial_end(
+            s, self.step, self.trial_index, outcome, start_t_s=self._trial_t0, end_t_s=t,
+            target_rad=self.config.targets_rad[target_index], target_width_rad=self._width_rad,
+            measures=measures,
+        )  # fmt: skip
 
     def _abort_trial(self, t: float, s: LiveSession, reason: str) -> None:
         if not self.task.state.active:
             return
         if self.paused:  # the pause so far belongs to the aborted attempt
-            self._trial_paused_s += t - self._pause_t0_s
-            self._paused_total_s += t - self._pause_t0_s
-            self._pause_t0_s = t
-        events = self.task.abort(self._task_t(t), reason)
-        for ev in events:
-            rec = ev.to_record()
-            kind = rec.pop("kind")
-            rec.pop("t_s")
-            s.emit(kind, t, rec, block_index=self.step.block_index, trial_index=self.trial_index)
-        measures = {"reason": reason, **self._pause_record()}
+            self.task_clock.close_attempt(t)
+        for ev in self.task.abort(self.task_clock.task_t(t), reason):
+            self._emit_task_event(ev, t, s)
+        measures = {"reason": reason, **self.task_clock.record()}
         self._store_trial(t, s, "aborted", self.step.target_indices[self.pos], measures)
 
     def _finish(self, t: float, s: LiveSession) -> None:
@@ -428,10 +386,8 @@ class Trials(Activity):
         if self.paused:
             raise CommandRefusedError("Already paused.")
         self.paused = True
-        self._pause_t0_s = t_s
         active = self.task.state.active
-        if active:
-            self._trial_pauses += 1
+        self.task_clock.pause(t_s, active)
         session.emit(
             "paused",
             t_s,
@@ -443,10 +399,7 @@ class Trials(Activity):
     def resume(self, t_s: float, session: LiveSession) -> None:
         if not self.paused:
             raise CommandRefusedError("Not paused.")
-        paused_s = t_s - self._pause_t0_s
-        self._paused_total_s += paused_s
-        if self.task.state.active:
-            self._trial_paused_s += paused_s
+        paused_s = self.task_clock.resume(t_s, self.task.state.active)
         self.paused = False
         session.emit(
             "resumed",
@@ -470,33 +423,7 @@ class Trials(Activity):
     # ----- display --------------------------------------------------------------------
 
     def frame(self, t_s: float) -> dict[str, Any]:
-        sig, st = self.sig, self.task.state
-        a = sig.activations
-        return {
-            "q_r_deg": math.degrees(sig.q_r_rad),
-            "q_f_deg": math.degrees(sig.q_f_rad),
-            "k_nm_rad": float(sig.k_nm_rad),
-            "d_nm_s_rad": float(sig.d_nm_s_rad),
-            "tau_f_nm": float(sig.tau_f_nm),
-            "tau_ext_nm": float(self._tau_ext),
-            "activations": [float(v) for v in a],
-            "target_deg": math.degrees(st.target_rad) if st.target_visible else None,
-            "trial_index": st.trial if st.active else None,
-            "block_index": self.step.block_index,
-            "trials_in_block": self.step.block_trials,
-            "n_trials": self.step.block_trials,
-            "target_visible": st.target_visible,
-            "dwell_progress": min(
-                1.0,
-                st.dwell_s(self._task_t(self._pause_t0_s if self.paused else t_s))
-                / self.config.dwell_s,
-            ),
-            "in_target": st.phase is Phase.IN_TARGET,
-            "task_phase": str(st.phase),
-            "instruction": self.instructions if self.waiting else None,
-            "waiting_for_participant": self.waiting,
-            "awaiting_task_shown": self.awaiting_task_shown,
-        }
+        return trials_frame(self, t_s)
 
     def describe(self) -> dict[str, Any]:
         return {
