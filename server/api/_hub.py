@@ -26,6 +26,7 @@ from collections import deque
 from collections.abc import Callable
 from typing import Protocol
 
+from server.api._admission import Connection
 from server.api._channel import Channel, Outbound
 from server.runtime.payloads import Payload
 from server.runtime.ports import TOPICS
@@ -33,17 +34,8 @@ from server.runtime.ports import TOPICS
 PENDING_MAX = 10_000
 
 
-class Closable(Protocol):
+class Closable(Connection, Protocol):
     """A live connection (a channel, or a 3D relay): closable by predicate."""
-
-    @property
-    def role(self) -> str: ...
-
-    @property
-    def key(self) -> str: ...
-
-    @property
-    def reserved(self) -> bool: ...
 
     def close(self, code: int) -> None: ...
 

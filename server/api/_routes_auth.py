@@ -25,6 +25,7 @@ from pydantic import BaseModel
 from starlette.concurrency import run_in_threadpool
 
 from server.api._deps import CSRF_FIELD, Clinician, Svc, csrf_form, web_session
+from server.api._forms import form_page, secure_cookies, signed_in
 from server.api._security import check_signature, sign
 from server.api._websessions import COOKIE_NAME, WebSession
 from server.runtime.commands import Role
@@ -45,10 +46,6 @@ def safe_next(value: str | None) -> str:
     return "/dashboard"
 
 
-def _secure(request: Request, svc: Svc) -> bool:
-    return svc.settings.tls or request.url.scheme == "https"
-
-
 def _login_page(
     request: Request,
     svc: Svc,
@@ -60,18 +57,14 @@ def _login_page(
     headers: dict[str, str] | None = None,
 ) -> Response:
     nonce = f"{int(svc.wall_clock())}.{secrets.token_urlsafe(16)}"
-    resp = svc.templates.TemplateResponse(
-        request,
-        "login.html",
-        {
-            "csrf": sign(svc.secret, "login", nonce),
-            "next": next_path,
-            "error": error,
-            "user": user,
-            "first_run": svc.accounts.count() == 0,
-        },
-        status_code=status,
-        headers=headers,
+    context = {
+        "csrf": sign(svc.secret, "login", nonce),
+        "next": next_path,
+        "user": user,
+        "first_run": svc.accounts.count() == 0,
+    }
+    resp = form_page(
+        request, svc, "login.html", context, error=error, status=status, headers=headers
     )
     resp.set_cookie(
         LOGIN_COOKIE,
@@ -80,7 +73,7 @@ def _login_page(
         path="/login",
         httponly=True,
         samesite="strict",
-        secure=_secure(request, svc),
+        secure=secure_cookies(request, svc),
     )
     return resp
 
@@ -138,64 +131,31 @@ async def login(
 ) -> Response:
     """Check the name and password; on success set the session cookie and redirect."""
     next_path = safe_next(next)
+
+    async def again(status: int, error: str, *, user: str = "", retry: str = "") -> Response:
+        """The login form again, with ``error`` (and ``Retry-After: retry`` if given)."""
+        headers = {"Retry-After": retry} if retry else None
+        return await run_in_threadpool(
+            _login_page, request, svc, next_path=next_path, status=status, user=user,
+            error=error, headers=headers,
+        )  # fmt: skip
+
     nonce = request.cookies.get(LOGIN_COOKIE, "")
     if not nonce_fresh(svc, nonce) or not check_signature(svc.secret, "login", nonce, csrf_token):
-        return await run_in_threadpool(
-            _login_page,
-            request,
-            svc,
-            next_path=next_path,
-            status=403,
-            error="The form expired. Please try again.",
-        )
+        return await again(403, "The form expired. Please try again.")
     user = username.strip().lower()
     address = request.client.host if request.client else "?"
     outcome = await _check_password(svc, user, address, password)
     if outcome.busy:
-        retry = str(BUSY_RETRY_S)
-        return await run_in_threadpool(
-            _login_page,
-            request,
-            svc,
-            next_path=next_path,
-            status=503,
-            user=user,
-            error="The server is busy checking other logins. Please try again in a moment.",
-            headers={"Retry-After": retry},
-        )
+        busy = "The server is busy checking other logins. Please try again in a moment."
+        return await again(503, busy, user=user, retry=str(BUSY_RETRY_S))
     if outcome.wait_s > 0:
         retry = str(max(1, math.ceil(outcome.wait_s)))
-        return await run_in_threadpool(
-            _login_page,
-            request,
-            svc,
-            next_path=next_path,
-            status=429,
-            user=user,
-            error=f"Too many failed attempts. Try again in {retry} s.",
-            headers={"Retry-After": retry},
-        )
+        wait = f"Too many failed attempts. Try again in {retry} s."
+        return await again(429, wait, user=user, retry=retry)
     if not outcome.ok:
-        return await run_in_threadpool(
-            _login_page,
-            request,
-            svc,
-            next_path=next_path,
-            status=401,
-            user=user,
-            error="Wrong user name or password.",
-        )
-    cookie, _ = await run_in_threadpool(svc.web_sessions.create, user)
-    resp = RedirectResponse(next_path, status_code=303)
-    resp.set_cookie(
-        COOKIE_NAME,
-        cookie,
-        path="/",
-        httponly=True,
-        samesite="strict",
-        secure=_secure(request, svc),
-        max_age=int(svc.settings.session_max_s),
-    )
+        return await again(401, "Wrong user name or password.", user=user)
+    resp = await signed_in(request, svc, user, next_path)
     resp.delete_cookie(LOGIN_COOKIE, path="/login")
     return resp
 

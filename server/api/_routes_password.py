@@ -19,8 +19,9 @@ from starlette.concurrency import run_in_threadpool
 
 from server.api._accounts import AccountError, validate_password
 from server.api._deps import CSRF_FIELD, PASSWORD_PATH, Svc, web_session
+from server.api._forms import form_page, signed_in
 from server.api._security import tokens_equal
-from server.api._websessions import COOKIE_NAME, WebSession
+from server.api._websessions import WebSession
 
 router = APIRouter(tags=["auth"])
 
@@ -28,18 +29,13 @@ router = APIRouter(tags=["auth"])
 def _form(
     request: Request, svc: Svc, session: WebSession, error: str = "", status: int = 200
 ) -> Response:
-    return svc.templates.TemplateResponse(
-        request,
-        "change_password.html",
-        {
-            "user": session.user,
-            "csrf": session.csrf,
-            "csrf_field": CSRF_FIELD,
-            "error": error,
-            "one_time": svc.accounts.must_change(session.user),
-        },
-        status_code=status,
-    )
+    context = {
+        "user": session.user,
+        "csrf": session.csrf,
+        "csrf_field": CSRF_FIELD,
+        "one_time": svc.accounts.must_change(session.user),
+    }
+    return form_page(request, svc, "change_password.html", context, error=error, status=status)
 
 
 @router.get(PASSWORD_PATH, response_class=HTMLResponse)
@@ -77,15 +73,4 @@ async def change_password(
         await run_in_threadpool(svc.accounts.set_password, session.user, new)
     except AccountError as exc:
         return _form(request, svc, session, str(exc).replace("password: ", "New password: "), 422)
-    cookie, _ = await run_in_threadpool(svc.web_sessions.create, session.user)
-    resp = RedirectResponse("/dashboard", status_code=303)
-    resp.set_cookie(
-        COOKIE_NAME,
-        cookie,
-        path="/",
-        httponly=True,
-        samesite="strict",
-        secure=svc.settings.tls or request.url.scheme == "https",
-        max_age=int(svc.settings.session_max_s),
-    )
-    return resp
+    return await signed_in(request, svc, session.user, "/dashboard")
