@@ -33,7 +33,7 @@ from ._dataset import (
     synthesize_dataset,
     write_dataset,
 )
-from ._individual import Individual, Muscle, make_individual, participant_rng
+from ._individual import Individual, Muscle, make_individual, participant_rng, with_electrodes
 from ._minjerk import Submovement, plan_submovement
 from ._policy import ReachingPolicy
 from ._profile import (
@@ -52,7 +52,15 @@ from ._schedule import RepSpan, Timeline, acquisition_timeline
 from ._source import PAPER_CONTACT_RAD, ScreenFn, ScreenView, VirtualParticipantSource
 from ._strategy import ADAPTS_IMPEDANCE, KEEPS_LOW, STRATEGIES, ReachingStrategy, get_strategy
 
-_SOURCE_SETTINGS = ("profile", "seed", "strategy", "contact_deg", "start_deg", "dt_s")
+_SOURCE_SETTINGS = (
+    "profile",
+    "seed",
+    "strategy",
+    "contact_deg",
+    "start_deg",
+    "dt_s",
+    "source_channels",
+)
 
 
 def make_virtual_source(
@@ -62,7 +70,9 @@ def make_virtual_source(
 
     Keys (all optional): ``profile`` ("able"), ``seed`` (0), ``strategy`` (a preset
     name or a ReachingStrategy dict; "keeps_low"), ``contact_deg`` (on-screen
-    contact distance of cursor and target, 1.4), ``start_deg`` (0), ``dt_s`` (0.001).
+    contact distance of cursor and target, 1.4), ``start_deg`` (0), ``dt_s`` (0.001),
+    ``source_channels`` (0-based [extensor, flexor] electrode channels; without it or
+    None the profile's, channels 4 and 8: the runtime passes its protocol's map).
     Attach the screen with ``source.attach_screen(fn)``.
     """
     unknown = sorted(set(settings) - set(_SOURCE_SETTINGS))
@@ -85,8 +95,17 @@ def make_virtual_source(
     strategy = (
         get_strategy(strat) if isinstance(strat, str) else ReachingStrategy.model_validate(strat)
     )
+    ind = make_individual(profile, seed)
+    chans = settings.get("source_channels")
+    if chans is not None:
+        if not isinstance(chans, list | tuple) or len(chans) != 2:
+            raise ProfileError(f"settings.source_channels: need [extensor, flexor], got {chans!r}")
+        try:
+            ind = with_electrodes(ind, int(chans[0]), int(chans[1]))
+        except (TypeError, ValueError) as exc:
+            raise ProfileError(f"settings.source_channels: {exc}") from None
     return VirtualParticipantSource(
-        make_individual(profile, seed),
+        ind,
         strategy=strategy,
         clock=clock,
         dt_s=dt_s,

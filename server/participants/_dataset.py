@@ -21,19 +21,18 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from server.acquisition import SyntheticEmgConfig
 from server.protocol import Protocol, load_protocol
 from server.storage import ColumnSpec, SessionStore, SourceSettings, StreamSchema
 from server.task import AcquisitionEnd, AcquisitionStart, RepEnd, RepStart, TaskEvent, cue_config
 
 from ._acquisition import AcquisitionRun, simulate_acquisition
-from ._individual import Individual, make_individual
+from ._individual import Individual, make_individual, with_electrodes
 from ._profile import ParticipantProfile
 from ._profiles import get_profile
 
@@ -248,10 +247,8 @@ def synthesize_dataset(
     if out.exists():
         raise FileExistsError(f"--out {out}: already exists; choose a new folder")
     out.parent.mkdir(parents=True, exist_ok=True)
-    ind = make_individual(prof, seed)
     ch = proto.channels
-    emg = {**ind.emg.model_dump(), "source_channels": (ch.extensor - 1, ch.flexor - 1)}
-    ind = replace(ind, emg=SyntheticEmgConfig.model_validate(emg))
+    ind = with_electrodes(make_individual(prof, seed), ch.extensor - 1, ch.flexor - 1)
     run = simulate_acquisition(ind, cue_config(proto), dt_s=dt_s)
     write_dataset(run, ind, out, protocol=proto)
     return summarize(run, ind, out)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -225,3 +225,12 @@ def make_individual(profile: ParticipantProfile, seed: int) -> Individual:
         urd_leak=leak,
         emg=emg,
     )
+
+
+def with_electrodes(ind: Individual, extensor: int, flexor: int) -> Individual:
+    """``ind`` with the electrodes over its extensor and flexor on the 0-based EMG
+    channels ``extensor`` and ``flexor`` (the armband put on as a protocol's map says).
+    Raises ValueError (from SyntheticEmgConfig) naming ``source_channels`` when a
+    channel is out of range or both are the same."""
+    emg = {**ind.emg.model_dump(), "source_channels": (extensor, flexor)}
+    return replace(ind, emg=SyntheticEmgConfig.model_validate(emg))

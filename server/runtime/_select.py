@@ -18,6 +18,7 @@ from server.runtime._activity import CommandRefusedError
 from server.runtime._clock import Clock, MonotonicClock
 from server.runtime._config import EngineConfig
 from server.runtime._frontend import EmgFrontEnd
+from server.runtime._muscle_channels import place_muscles
 from server.runtime._sources import SourceFactory
 from server.runtime.commands import SelectSource
 from server.runtime.ports import Scene
@@ -83,7 +84,9 @@ def select_source(ctx: SourceContext, runner: SessionRunner, cmd: SelectSource) 
     if runner.activity is not None and not runner.activity.paused:
         raise CommandRefusedError(f"pause {runner.activity.phase} before changing the source")
     clock = ctx.clock
-    source = ctx.factory(cmd.kind, dict(cmd.settings), clock.now, ctx.data_dir)
+    # A simulated source's muscles go on the protocol's map unless its settings say.
+    placed = place_muscles(cmd.kind, cmd.settings, s.protocol.channels)
+    source = ctx.factory(cmd.kind, placed.settings, clock.now, ctx.data_dir)
     if hasattr(source, "attach_screen"):  # a virtual participant looks at the screen
         source.attach_screen(screen_of(s))
     if int(source.n_channels) != s.n_channels:
@@ -117,14 +120,22 @@ def select_source(ctx: SourceContext, runner: SessionRunner, cmd: SelectSource) 
         except Exception as exc:
             s.faults.record("source", t, f"stopping the old source: {exc}")
     desc = fe.describe()
-    s.writer.set_source(SourceSettings(cmd.kind, {"settings": cmd.settings, **desc}, t))
+    muscles = placed.describe()
+    record = {"settings": cmd.settings, **desc}
+    if muscles is not None:
+        record["muscle_channels"] = muscles
+    s.writer.set_source(SourceSettings(cmd.kind, record, t))
+    notes = [str(w.message) for w in caught]
+    if placed.warning is not None:
+        notes.append(placed.warning)
     s.emit(
         "source_selected",
         t,
         {
             "source": cmd.kind,
             "features": desc["features"],
-            "warnings": [str(w.message) for w in caught],
+            "muscle_channels": muscles,
+            "warnings": notes,
         },
     )
     return t

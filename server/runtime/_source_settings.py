@@ -11,11 +11,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, StrictBool, ValidationError, model_validator
 
 from server.acquisition import KeyboardMouseConfig, SyntheticEmgConfig
 
 Seed = Annotated[int, Field(ge=0, le=2**32 - 1, strict=True)]
+Channel0 = Annotated[int, Field(ge=0, le=63, strict=True)]  # 0-based EMG channel
 _Name = Annotated[str, Field(min_length=1, max_length=128)]
 _Tty = Annotated[str, Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_./:-]+$")]
 
@@ -31,6 +32,13 @@ class SyntheticSettings(_Settings):
     period_s: Annotated[float, Field(ge=0.5, le=600.0)] = 6.0  # one flexion + extension
     level: Annotated[float, Field(ge=0.0, le=1.0)] = 0.6  # drive amplitude, fraction
     seed: Seed = 0
+
+    @model_validator(mode="after")
+    def _two_muscles(self) -> SyntheticSettings:
+        # The drives are two columns, extensor then flexor (runtime/_sources.py).
+        if self.config.n_sources != 2:
+            raise ValueError("config.source_channels: need [extensor, flexor]")
+        return self
 
 
 class KeyboardSettings(_Settings):
@@ -74,6 +82,8 @@ class VirtualSettings(_Settings):
     contact_deg: Annotated[float, Field(gt=0.0, le=20.0)] = 1.4
     start_deg: Annotated[float, Field(ge=-90.0, le=90.0)] = 0.0
     dt_s: Annotated[float, Field(ge=1e-4, le=0.01)] = 0.001
+    # Electrodes over [extensor, flexor]; the engine fills in the protocol's map.
+    source_channels: tuple[Channel0, Channel0] | None = None
 
 
 SETTINGS_MODELS: dict[str, type[_Settings]] = {

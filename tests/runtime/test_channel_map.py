@@ -92,9 +92,10 @@ def test_the_controllers_read_the_recorded_channels(trained) -> None:
 class _Rig:
     """The runtime on the fake clock with the real controller factory."""
 
-    def __init__(self, tmp_path: Path, protocols: Path) -> None:
+    def __init__(self, tmp_path: Path, protocols: Path, *, real_sources: bool = False) -> None:
         self.rec = Recorder()
         self.controllers: list[Any] = []
+        self.seq = 0  # keyboard/mouse messages sent
         cfg = EngineConfig(protocols_dir=protocols, synchronous_publish=True, inline_training=True)
         self.engine = Engine(
             cfg,
@@ -104,7 +105,8 @@ class _Rig:
             controller_factory=self._controller,
             trainer=FakeTrainer(),
             dataset_builder=lambda s: {"session_id": s.session_id},
-            source_factory=self._source,
+            # real_sources: the engine's own factory (make_source) builds every kind.
+            source_factory=None if real_sources else self._source,
         )
 
     @staticmethod
@@ -134,14 +136,21 @@ class _Rig:
         (the EMG is the synthetic source's own: no hand drives it)."""
         for _ in range(round(seconds * self.engine.config.tick_hz) // 5):
             self.engine.run_ticks(5)
+            s = self.engine.runner.session
+            if s.source_kind == "keyboard":  # a held co-contraction key: both muscles on
+                self.seq += 1
+                msg = {"type": "virtual_emg", "wrist": 0.0, "cocontraction": 0.5}
+                self.engine.virtual_input(s.session_id, {**msg, "seq": self.seq})
             act = self.engine.runner.activity
             if getattr(act, "awaiting_task_shown", False):
                 self.cmd(type="task_shown", trial_index=act.trial_index, role=Role.PARTICIPANT)
         self.engine.runner.session.writer.flush()
 
-    def calibrated_session(self, models: dict[str, Any]) -> Any:
+    def calibrated_session(
+        self, models: dict[str, Any], kind: str = "virtual", settings: dict[str, Any] | None = None
+    ) -> Any:
         self.cmd(type="create_session", participant_code="P31", protocol="demo.toml")
-        self.cmd(type="select_source", kind="virtual", settings={})
+        self.cmd(type="select_source", kind=kind, settings=settings or {})
         self.cmd(type="start_calibration")
         waited = 0.0
         while self.engine.runner.phase != "ready":
@@ -179,6 +188,51 @@ def test_a_live_block_feeds_and_stores_the_protocols_channels(trained, tmp_path:
             assert len(held) > 5  # the features vary (not all at the floor)
             assert held <= set(np.round(feats[col], 12)), col
             assert not held & set(np.round(feats[wrong], 12)), wrong
+    finally:
+        rig.engine.stop()
+
+
+# Settings that keep both simulated muscles busy through a block: the synthetic
+# alternation is fast (one flexion + extension per second), the virtual participant
+# co-contracts (its reaching alone keeps the drives near its noise floor), and the
+# keyboard rig holds a co-contraction key (``_Rig.run``).
+_BUSY = {
+    "synthetic": {"period_s": 1.0},
+    "virtual": {"strategy": {"name": "busy", "baseline_cocontraction": 0.3}},
+    "keyboard": {},
+}
+
+
+@pytest.mark.parametrize("kind", sorted(_BUSY))
+def test_a_simulated_source_puts_its_muscles_on_the_protocols_channels(
+    trained, tmp_path: Path, kind: str
+) -> None:
+    rig = _Rig(tmp_path, trained["protocols"], real_sources=True)
+    try:
+        s = rig.calibrated_session({"M": trained["M"], "B": trained["B"]}, kind, _BUSY[kind])
+        (selected,) = rig.rec.of("events", "source_selected")
+        assert selected["muscle_channels"] == {
+            "extensor": 3,
+            "flexor": 6,
+            "from": "protocol",
+        }
+        rig.cmd(type="start_block", index=0)
+        rig.cmd(type="ready", role=Role.PARTICIPANT)
+        t_block = s.t_sim_s
+        rig.run(2.0)
+        rig.engine.stop()
+        store = DataRoot(rig.engine.data_root.path).open_session(s.session_id)
+        _, emg = store.read_stream("emg", t0=t_block)
+        x = np.column_stack([emg[f"emg_{k}"] for k in range(8)])
+        assert len(x) > 300  # 2 s at 200 Hz
+        rms = np.sqrt(np.mean(x**2, axis=0))
+        # The muscles are on channels 3 and 6 (0-based 2, 5): they carry the most. Every
+        # other channel carries crosstalk (0.3 of a muscle one channel away, 0.09 two
+        # away: at most ~0.32 of the stronger muscle) and the noise floor. Before the
+        # engine placed them, channels 4 and 8 carried them whatever the protocol said.
+        assert set(np.argsort(rms)[-2:]) == {2, 5}, np.round(rms, 2)
+        others = np.delete(rms, [2, 5])
+        assert others.max() < 0.5 * max(rms[2], rms[5]), np.round(rms, 2)
     finally:
         rig.engine.stop()
 
