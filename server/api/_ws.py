@@ -32,6 +32,7 @@ from server.acquisition.keyboard import VirtualEmgInput
 from server.api._admission import ConnectionCaps, admits
 from server.api._channel import Channel
 from server.api._deps import LinkInvalidError, link_for
+from server.api._links import Link
 from server.api._messages import (
     CommandMsg,
     InboundError,
@@ -324,24 +325,22 @@ async def clinician_ws(ws: WebSocket) -> None:
     )
 
 
-def _link_valid(svc: Services, token: str, role: str) -> Callable[[], bool]:
-    def check() -> bool:
-        try:
-            link_for(svc, token, role)
-        except LinkInvalidError:
-            return False
-        return True
+def _active_link(svc: Services, token: str, role: str) -> Link | None:
+    """The active link of ``token`` for ``role``, or None (unknown, revoked, expired)."""
+    try:
+        return link_for(svc, token, role)
+    except LinkInvalidError:
+        return None
 
-    return check
+
+def _link_valid(svc: Services, token: str, role: str) -> Callable[[], bool]:
+    return lambda: _active_link(svc, token, role) is not None
 
 
 @router.websocket("/ws/participant/{token}")
 async def participant_ws(ws: WebSocket, token: str) -> None:
     svc = _svc(ws)
-    try:
-        link = link_for(svc, token, "participant")
-    except LinkInvalidError:
-        link = None
+    link = _active_link(svc, token, "participant")
     if not _origin_ok(ws, svc) or link is None or link.confirmed_utc is None:
         await _refuse(ws)
         return
@@ -373,10 +372,7 @@ def session_is_open(svc: Services, session_id: str) -> bool:
 @router.websocket("/ws/observer/{token}")
 async def observer_ws(ws: WebSocket, token: str) -> None:
     svc = _svc(ws)
-    try:
-        link = link_for(svc, token, "observer")
-    except LinkInvalidError:
-        link = None
+    link = _active_link(svc, token, "observer")
     if not _origin_ok(ws, svc) or link is None:
         await _refuse(ws)
         return

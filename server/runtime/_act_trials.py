@@ -40,9 +40,16 @@ from server.protocol import Channels
 from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._intent import IntentControllerLike
 from server.runtime._pause_clock import PauseClock
+from server.runtime._segment_record import (
+    describe_block,
+    record_segment_end,
+    record_segment_start,
+    store_block_progress,
+    store_trial_end,
+    store_trial_start,
+)
 from server.runtime._session import LiveSession
 from server.runtime._trial_rows import HeldSignals, fill_state_row
-from server.runtime._trial_store import store_block_progress, store_trial_end, store_trial_start
 from server.runtime._trials_frame import trials_frame
 from server.task import (
     ReachingConfig,
@@ -114,34 +121,18 @@ class Trials(Activity):
     def n_left(self) -> int:
         return len(self.step.target_indices) - self.pos
 
-    def _describe_block(self) -> dict[str, Any]:
-        s = self.step
-        return {"block_name": s.block_name, "block_kind": s.block_kind, "method": s.method}
-
     def start(self, t_s: float, session: LiveSession) -> None:
         self.controller.reset(self.config.start_rad)
         self._t_start_s = t_s
         self._idx = session.state_rows.index
-        s = self.step
-        if self._resumed:
-            self._block_progress(t_s, session, "resumed")
-        elif s.first_of_block and self.pos == 0:
-            self._block_progress(t_s, session, "started")
-            session.emit("block_start", t_s, self._describe_block(), block_index=s.block_index)
-        session.emit(
-            "block_segment_start",
-            t_s,
-            {
-                **self._describe_block(),
-                "first_trial": self.trial_index,
-                "trials": self.n_left,
-                "normalizer": self._normalizer_record(session),
-            },
-            block_index=s.block_index,
-        )
+        record_segment_start(
+            session, self.step, t_s, pos=self.pos, resumed=self._resumed,
+            normalizer=self._normalizer_record(session),
+        )  # fmt: skip
         if self.waiting:
             session.set_progress(
-                "block", {"block_index": s.block_index, "waiting_for": "participant", "t_s": t_s}
+                "block",
+                {"block_index": self.step.block_index, "waiting_for": "participant", "t_s": t_s},
             )
 
     def _normalizer_record(self, session: LiveSession) -> dict[str, Any]:
@@ -149,9 +140,6 @@ class Trials(Activity):
         n = self.normalizer if self.normalizer is not None else session.normalizer
         values = {} if n is None else n.model_dump(mode="json")
         return {"source": self.normalizer_source, **values}
-
-    def _block_progress(self, t_s: float, session: LiveSession, status: str) -> None:
-        store_block_progress(session, self.step, status, t_s)
 
     # ----- the tick -------------------------------------------------------------------
 
@@ -233,7 +221,7 @@ class Trials(Activity):
         self.task_clock.new_trial()
         events = self.task.start_trial(self.task_clock.task_t(t), self.trial_index, target_index)
         payload = {
-            **self._describe_block(),
+            **describe_block(self.step),
             # the participant's window and scale (None: no page reported one)
             "screen": s.participant_screen,
             "condition": self.step.block_kind,
@@ -325,28 +313,7 @@ class Trials(Activity):
 
     def _finish(self, t: float, s: LiveSession) -> None:
         self.done, self.outcome = True, "completed"
-        last_of_block = self.step.first_trial + len(self.step.target_indices) >= (
-            self.step.block_trials
-        )
-        if last_of_block:
-            self._block_progress(t, s, "completed")
-            s.emit("block_end", t, self._describe_block(), block_index=self.step.block_index)
-        n_ok = sum(r["outcome"] == "success" for r in self.results)
-        s.emit(
-            "block_segment_end",
-            t,
-            {
-                **self._describe_block(),
-                "successes": n_ok,
-                "trials": len(self.results),
-                "result": {
-                    k: v
-                    for k, v in s.results.get(f"block-{self.step.block_index}", {}).items()
-                    if k != "title"
-                },
-            },
-            block_index=self.step.block_index,
-        )
+        record_segment_end(s, self.step, t, self.results)
 
     # ----- commands -------------------------------------------------------------------
 
@@ -416,7 +383,7 @@ class Trials(Activity):
 
     def abort(self, t_s: float, session: LiveSession) -> None:
         self._abort_trial(t_s, session, "abort")
-        self._block_progress(t_s, session, "interrupted")
+        store_block_progress(session, self.step, "interrupted", t_s)
         session.emit("block_aborted", t_s, block_index=self.step.block_index)
         self.done, self.outcome = True, "aborted"
 
