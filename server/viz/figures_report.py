@@ -37,7 +37,19 @@ def _plt() -> Any:
     return plt
 
 
+def _subplots(nrows: int, ncols: int, *, dpi: int, **kw: Any) -> tuple[Any, Any]:
+    """``plt.subplots`` at the dpi the figure is saved with: the layout pass and the
+    drawing then use one renderer, whose cache of text extents measures each label once."""
+    return _plt().subplots(nrows, ncols, dpi=dpi, **kw)
+
+
 def _png(fig: Any, dpi: int) -> bytes:
+    """Lay ``fig`` out (tight layout) and return it as PNG bytes at ``dpi``."""
+    fig.tight_layout()
+    # tight_layout() leaves a placeholder layout engine on the figure, and savefig draws a
+    # figure that has any engine twice (a first draw without output, which only a
+    # constrained layout needs). The layout is done: without an engine, one draw.
+    fig.set_layout_engine(None)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     _plt().close(fig)
@@ -62,11 +74,10 @@ def plot_measure_boxes(
     ``labels[measure]`` is the axis label (with its unit); ``p_values[(measure,
     condition)]`` (optional) is written above each M/B pair.
     """
-    plt = _plt()
     names = list(values)
     ncol = 4
     nrow = max(1, math.ceil(len(names) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.0 * ncol, 3.2 * nrow), squeeze=False)
+    fig, axes = _subplots(nrow, ncol, figsize=(4.0 * ncol, 3.2 * nrow), squeeze=False, dpi=dpi)
     rng = np.random.default_rng(0)  # jitter of the points only
     for ax, name in zip(axes.ravel(), names, strict=False):
         data = [_finite(values[name].get(g, ())) for g in GROUPS]
@@ -102,7 +113,6 @@ def plot_measure_boxes(
         ax.set_visible(False)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
     return _png(fig, dpi)
 
 
@@ -118,7 +128,7 @@ def plot_questionnaire_shares(
     """
     plt = _plt()
     items = list(counts)
-    fig, axes = plt.subplots(1, len(items), figsize=(4.5 * len(items), 3.2), squeeze=False)
+    fig, axes = _subplots(1, len(items), figsize=(4.5 * len(items), 3.2), squeeze=False, dpi=dpi)
     cmap = plt.get_cmap("RdYlGn_r")
     for ax, item in zip(axes.ravel(), items, strict=True):
         opts = list(options.get(item, ()))
@@ -140,7 +150,6 @@ def plot_questionnaire_shares(
         ax.set_title(item, loc="left", fontweight="bold")
         handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colors]
         ax.legend(handles, [lab for _, lab in opts], fontsize=6, loc="lower right")
-    fig.tight_layout()
     return _png(fig, dpi)
 
 
@@ -150,13 +159,12 @@ def plot_mi_vs_tr(points: Sequence[Mapping[str, Any]], *, dpi: int = 90) -> byte
     ``points``: one mapping per trial with keys method, condition, success, tr_s,
     mi_tauf_qr_nat, cmi_qr_qf_given_k_nat, cmi_qr_qf_given_d_nat.
     """
-    plt = _plt()
     rows = (
         ("mi_tauf_qr_nat", "MI(tau_f; q_r) [nat]"),
         ("cmi_qr_qf_given_k_nat", "CMI(q_r; q_f | K) [nat]"),
         ("cmi_qr_qf_given_d_nat", "CMI(q_r; q_f | D) [nat]"),
     )
-    fig, axes = plt.subplots(3, 2, figsize=(10, 9), sharex=True, squeeze=False)
+    fig, axes = _subplots(3, 2, figsize=(10, 9), sharex=True, squeeze=False, dpi=dpi)
     for j, cond in enumerate(("free", "field")):
         for i, (key, label) in enumerate(rows):
             ax = axes[i, j]
@@ -189,7 +197,6 @@ def plot_mi_vs_tr(points: Sequence[Mapping[str, Any]], *, dpi: int = 90) -> byte
                     ax.legend(fontsize=7, loc="upper right")
             if i == len(rows) - 1:
                 ax.set_xlabel("TR [s]")
-    fig.tight_layout()
     return _png(fig, dpi)
 
 
@@ -210,12 +217,11 @@ def plot_stored_trial(
     integrand); G stiffness K; H damping D; I tau_f and tau_ext (field active shaded).
     Missing columns leave their panel with a note.
     """
-    plt = _plt()
     # Drawn at <= MAX_POINTS per line: the figure shows shapes, not single samples.
     step = max(1, math.ceil(len(t_s) / MAX_POINTS))
     t = np.asarray(t_s, dtype=np.float64)[::step] - float(t_s[0])
     cols = {k: np.asarray(v, dtype=np.float64)[::step] for k, v in cols.items()}
-    fig, axes = plt.subplots(3, 3, figsize=(14, 9), sharex=True)
+    fig, axes = _subplots(3, 3, figsize=(14, 9), sharex=True, dpi=dpi)
     ax = dict(zip("ABCDEFGHI", axes.ravel(), strict=True))
 
     def line(key: str, name: str, **kw: Any) -> None:
@@ -280,5 +286,4 @@ def plot_stored_trial(
         a.set_xlabel("time from target onset [s]")
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
     return _png(fig, dpi)
