@@ -6,11 +6,10 @@ window is the difference between the newest copy and the one ``window_s`` older.
 struggling minute shows even after hours of good ones, and a clinician sees a loaded
 machine before the data suffer.
 
-The payload (topic ``"health"``, and ``snapshot()["health"]``) is JSON-ready, SI units::
-
-    {"state": "running", "level": "ok" | "warn", "t_s", "window_s", "ticks",
-     "tick_p99_s", "lateness_p99_s", "missed_deadlines", "overruns", "tick_errors",
-     "scheduling", "cpus", "engine_mode", "pid", "can_restart", "message", "budget": {...}}
+The payload (topic ``"health"``, and ``snapshot().health``) is the typed
+``EngineHealth`` (``_payload_health``; SI units, staff only): state, level, the window's
+ticks, tick p99, lateness p99, missed deadlines, overruns, errors, scheduling, CPUs,
+engine mode, pid, whether it can be restarted, a one-line message and the budgets.
 
 ``level`` is decided here against DESIGN §5 (compute p99 < 1 ms, lateness p99 < 2 ms, no
 missed deadline), so the page shows it without re-implementing the rule. An engine
@@ -25,11 +24,11 @@ import threading
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from server.runtime._loop import LoopRunner
+from server.runtime._payload_health import EngineHealth, HealthBudget
 from server.runtime._stats import percentile_of_counts
 
 BUDGET_TICK_P99_S = 1e-3
@@ -70,7 +69,7 @@ class HealthWindow:
         self.window_s = float(window_s)
         self._samples: deque[_Sample] = deque()
         self._lock = threading.Lock()
-        self.latest: dict[str, Any] | None = None
+        self.latest: EngineHealth | None = None
 
     def _take(self, now_s: float) -> _Sample:
         lp = self.loop
@@ -82,7 +81,7 @@ class HealthWindow:
     def _zero(self, like: _Sample, t_s: float) -> _Sample:
         return _Sample(t_s, 0, 0, 0, 0, np.zeros_like(like.compute), np.zeros_like(like.lateness))
 
-    def sample(self, now_s: float) -> dict[str, Any]:
+    def sample(self, now_s: float) -> EngineHealth:
         """Copy the loop's statistics at ``now_s`` (loop clock) and return the payload."""
         with self._lock:
             new = self._take(now_s)
@@ -99,7 +98,7 @@ class HealthWindow:
             self.latest = self._payload(base, new)
             return self.latest
 
-    def _payload(self, base: _Sample, new: _Sample) -> dict[str, Any]:
+    def _payload(self, base: _Sample, new: _Sample) -> EngineHealth:
         bin_s = self.loop.compute.bin_s
         tick_p99 = percentile_of_counts(new.compute - base.compute, 99.0, bin_s)
         late_p99 = percentile_of_counts(new.lateness - base.lateness, 99.0, bin_s)
@@ -111,29 +110,29 @@ class HealthWindow:
             and not late_p99 >= BUDGET_LATENESS_P99_S
         )
         p99_text = "—" if math.isnan(tick_p99) else f"{tick_p99 * 1e3:.2f} ms"
-        return {
-            "state": "running" if self.loop.running else "stopped",
-            "level": "ok" if ok else "warn",
-            "t_s": new.t_s,
-            "window_s": window,
-            "ticks": new.ticks - base.ticks,
-            "tick_p99_s": _finite_or_none(tick_p99),
-            "lateness_p99_s": _finite_or_none(late_p99),
-            "missed_deadlines": missed,
-            "overruns": new.overruns - base.overruns,
-            "tick_errors": new.errors - base.errors,
-            "scheduling": self.loop.realtime or "normal",
-            "cpus": _cpus(),
-            "engine_mode": "inline",
-            "pid": os.getpid(),
-            "can_restart": False,
-            "message": f"tick p99 {p99_text}, {missed} missed deadlines in {window:.0f} s",
-            "budget": {
-                "tick_p99_s": BUDGET_TICK_P99_S,
-                "lateness_p99_s": BUDGET_LATENESS_P99_S,
-                "missed_deadlines": 0,
-            },
-        }
+        return EngineHealth(
+            state="running" if self.loop.running else "stopped",
+            level="ok" if ok else "warn",
+            t_s=new.t_s,
+            window_s=window,
+            ticks=new.ticks - base.ticks,
+            tick_p99_s=_finite_or_none(tick_p99),
+            lateness_p99_s=_finite_or_none(late_p99),
+            missed_deadlines=missed,
+            overruns=new.overruns - base.overruns,
+            tick_errors=new.errors - base.errors,
+            scheduling=self.loop.realtime or "normal",
+            cpus=_cpus(),
+            engine_mode="inline",
+            pid=os.getpid(),
+            can_restart=False,
+            message=f"tick p99 {p99_text}, {missed} missed deadlines in {window:.0f} s",
+            budget=HealthBudget(
+                tick_p99_s=BUDGET_TICK_P99_S,
+                lateness_p99_s=BUDGET_LATENESS_P99_S,
+                missed_deadlines=0,
+            ),
+        )
 
 
 class HealthReporter:
@@ -144,7 +143,7 @@ class HealthReporter:
         self,
         window: HealthWindow,
         now: Callable[[], float],
-        offer: Callable[[str, dict[str, Any]], None],
+        offer: Callable[[str, EngineHealth], None],
         period_s: float = HEALTH_PERIOD_S,
     ) -> None:
         self.window = window

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from datetime import UTC, datetime
 from typing import Any
 
+from server.runtime._payload_health import EngineHealth
 from server.runtime.payloads import Event, make_event
 
 __all__ = ["death_fault", "death_record", "down_health", "how_it_ended"]
@@ -57,27 +58,18 @@ def death_fault(death: dict[str, Any], deaths: int) -> Event:
 
 def down_health(
     death: dict[str, Any] | None, cpus: Sequence[int] | None, restarts: int
-) -> dict[str, Any]:
+) -> EngineHealth:
     """The ``health`` payload while the engine process is not running (``death``: the
     last ``death_record``, None when it never ran or was stopped)."""
     death = death or {}
-    return {
-        "state": "down",
-        "level": "bad",
-        "t_s": None,
-        "window_s": 0.0,
-        "ticks": 0,
-        "tick_p99_s": None,
-        "lateness_p99_s": None,
-        "missed_deadlines": None,
-        "overruns": None,
-        "tick_errors": None,
-        "scheduling": None,
-        "cpus": list(cpus or ()),
-        "engine_mode": "process",
-        "pid": death.get("pid"),
-        "restarts": restarts,
-        "exitcode": death.get("exitcode"),
-        "can_restart": True,
-        "message": death.get("message", "the engine process is not running"),
-    }
+    return EngineHealth(
+        state="down",
+        level="bad",
+        message=death.get("message", "the engine process is not running"),
+        cpus=list(cpus or ()),
+        engine_mode="process",
+        pid=death.get("pid"),
+        restarts=restarts,
+        exitcode=death.get("exitcode"),
+        can_restart=True,
+    )

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 import msgspec
 
 from server.runtime._allowed import SessionFacts, allowed_commands
-from server.runtime.payloads import Snapshot, StateFrame, session_info
+from server.runtime.payloads import EngineHealth, LoopInfo, Snapshot, StateFrame, session_info
 
 if TYPE_CHECKING:
     from server.runtime._faults import FaultLog
@@ -18,7 +18,7 @@ __all__ = ["closed_snapshot", "open_snapshot"]
 
 
 def closed_snapshot(
-    session_id: str | None, loop: dict[str, Any], health: dict[str, Any] | None
+    session_id: str | None, loop: LoopInfo, health: EngineHealth | None
 ) -> Snapshot:
     """No session open (or not ``session_id``): the loop, the health and what may start."""
     return Snapshot(
@@ -31,8 +31,8 @@ def open_snapshot(
     runner: SessionRunner,
     *,
     state: StateFrame | None,
-    loop: dict[str, Any],
-    health: dict[str, Any] | None,
+    loop: LoopInfo,
+    health: EngineHealth | None,
     faults: FaultLog,
     publish: dict[str, Any],
 ) -> Snapshot:

@@ -39,6 +39,7 @@ from server.runtime._health import HealthReporter, HealthWindow
 from server.runtime._intent import ControllerFactory, default_controller_factory
 from server.runtime._lifecycle import close_session, create_session, open_session
 from server.runtime._loop import LoopRunner, TickInfo
+from server.runtime._payload_health import loop_info
 from server.runtime._pump import PublishPump
 from server.runtime._report import Reporter
 from server.runtime._runner import RunnerDeps, SessionRunner
@@ -54,7 +55,7 @@ from server.runtime.commands import (
     Role,
     is_allowed,
 )
-from server.runtime.payloads import Payload, Snapshot, StaffMessage, make_event
+from server.runtime.payloads import EngineHealth, Payload, Snapshot, make_event
 from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport, Trainer
 from server.storage import Answer, DataRoot
 
@@ -211,8 +212,8 @@ class Engine:
     def _publish(self, topic: str, payload: Payload) -> None:
         self.pump.offer(topic, payload)
 
-    def _offer_health(self, topic: str, payload: dict[str, Any]) -> None:
-        self.pump.offer(topic, StaffMessage(detail=payload))
+    def _offer_health(self, topic: str, payload: EngineHealth) -> None:
+        self.pump.offer(topic, payload)
 
     # ----- commands ---------------------------------------------------------------------
 
@@ -374,7 +375,7 @@ class Engine:
         """Full state for a (re)connecting client."""
         with self._lock:
             runner = self.runner
-            loop = self.loop.stats().as_dict()
+            loop = loop_info(self.loop.stats())
             if runner is None or (
                 session_id is not None and runner.session.session_id != session_id
             ):
@@ -406,7 +407,7 @@ class Engine:
             "publish": self.pump.counters(),
             "faults": self.faults.counts(),
             "gc": self.gc.summary(),
-            "health": self.health.latest,
+            "health": None if self.health.latest is None else self.health.latest.to_wire(),
         }
 
     @property

@@ -41,6 +41,7 @@ from server.runtime._payload_base import (
     participant_view,
 )
 from server.runtime._payload_events import EVENT_KINDS, Event, make_event
+from server.runtime._payload_health import EngineHealth, HealthBudget, LoopInfo
 from server.runtime._payload_progress import (
     AcquisitionProgress,
     CalibrationProgress,
@@ -56,8 +57,11 @@ __all__ = [
     "AcquisitionProgress",
     "ActivityInfo",
     "CalibrationProgress",
+    "EngineHealth",
     "Event",
+    "HealthBudget",
     "JsonDict",
+    "LoopInfo",
     "Payload",
     "Progress",
     "QuestionnaireDue",
@@ -203,7 +207,8 @@ class Snapshot(SessionInfo, kw_only=True):
     """The engine's full state for a (re)connecting client (``EngineAPI.snapshot``).
 
     A closed one (``open`` false) has only ``session_id``, ``phase``, ``loop``,
-    ``health`` and ``allowed_commands`` filled."""
+    ``health`` and ``allowed_commands`` filled (``loop`` None while the engine process
+    is down)."""
 
     open: Annotated[bool, PARTICIPANT] = False
     state: Annotated[StateFrame | None, PARTICIPANT] = None
@@ -216,8 +221,8 @@ class Snapshot(SessionInfo, kw_only=True):
     fault_summary: Annotated[list[JsonDict], STAFF] = []
     # what each finished step produced: {key: {title, ...fields with units in names}}
     results: Annotated[dict[str, JsonDict], STAFF] = {}
-    loop: Annotated[JsonDict, STAFF] = {}
-    health: Annotated[JsonDict | None, STAFF] = None
+    loop: Annotated[LoopInfo | None, STAFF] = None
+    health: Annotated[EngineHealth | None, STAFF] = None
     publish: Annotated[JsonDict, STAFF] = {}
     samples_written: Annotated[dict[str, int], STAFF] = {}
     resume_point: Annotated[JsonDict | None, STAFF] = None

@@ -15,7 +15,7 @@ participant-visible or staff-only; SI units except where a name says ``_deg``):
 - ``"progress"``: ``AcquisitionProgress``, ``CalibrationProgress`` or ``StaffProgress``
   (training, signal check ...).
 - ``"session"``: ``SessionInfo``, session state changes (phase, activity, plan).
-- ``"health"``: ``StaffMessage``, the engine's health once a second
+- ``"health"``: ``EngineHealth``, the engine's health once a second
   (``server.runtime._health``); clinician only.
 
 ``EngineAPI`` (below) is the engine's own API, implemented by ``Engine``,

@@ -50,7 +50,7 @@ from server.runtime._process_death import death_fault, death_record, down_health
 from server.runtime._process_relay import relay
 from server.runtime._process_reply import EngineProcessError, read_reply
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
-from server.runtime.payloads import Payload, Snapshot, StaffMessage
+from server.runtime.payloads import EngineHealth, Payload, Snapshot
 from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport
 from server.storage import Answer, DataRoot
 
@@ -184,9 +184,8 @@ class EngineProcess:
                 if self.scene is not None:
                     self.scene.update(**payload)
             else:
-                if topic == "health" and isinstance(payload, StaffMessage):
-                    facts = {**payload.detail, **self._process_facts()}
-                    payload = msgspec.structs.replace(payload, detail=facts)
+                if topic == "health" and isinstance(payload, EngineHealth):
+                    payload = msgspec.structs.replace(payload, **self._process_facts())
                 self.publisher.publish(topic, payload)
             self.relayed += 1
         except Exception:
@@ -210,7 +209,7 @@ class EngineProcess:
             how_it_ended(proc.exitcode),
         )
         fault = death_fault(self.death, self.deaths)
-        health = StaffMessage(detail=self.down_health())
+        health = self.down_health()
         payloads: tuple[tuple[str, Payload], ...] = (("events", fault), ("health", health))
         for topic, payload in payloads:
             try:
@@ -218,7 +217,7 @@ class EngineProcess:
             except Exception:
                 self.relay_errors += 1
 
-    def down_health(self) -> dict[str, Any]:
+    def down_health(self) -> EngineHealth:
         """The ``health`` payload while the engine process is not running."""
         return down_health(self.death, self.cpus, self.restarts)
 
@@ -292,8 +291,9 @@ class EngineProcess:
             return down
         if not isinstance(snap, Snapshot):
             raise EngineProcessError(f"snapshot: got {type(snap).__name__}")
-        if isinstance(snap.health, dict):
-            snap = msgspec.structs.replace(snap, health={**snap.health, **self._process_facts()})
+        if snap.health is not None:
+            health = msgspec.structs.replace(snap.health, **self._process_facts())
+            snap = msgspec.structs.replace(snap, health=health)
         return snap
 
     def sessions(self) -> list[SessionSummary]:
@@ -339,7 +339,7 @@ class EngineProcess:
             "deaths": self.deaths,
         }
         if not self.running:
-            return {"loop": {}, "health": self.down_health(), **own}
+            return {"loop": {}, "health": self.down_health().to_wire(), **own}
         out = self._call(StatsCall())
         if isinstance(out.get("health"), dict):
             out["health"] = {**out["health"], **self._process_facts()}

@@ -122,7 +122,7 @@ def _health_payloads(tmp_path: Path) -> list[dict[str, Any]]:
     loop.run(10)
     running = HealthWindow(loop).sample(clock.now())
     down = EngineProcess({}, tmp_path, Hub()).down_health()  # never started
-    return [running, down]
+    return [running.to_wire(), down.to_wire()]  # what the page receives
 
 
 class _Catch:

@@ -9,6 +9,7 @@ from typing import Any
 from server.runtime import FakeClock
 from server.runtime._health import HealthWindow
 from server.runtime._loop import LoopRunner, TickInfo
+from server.runtime.payloads import EngineHealth, LoopInfo
 
 
 class _Slow:
@@ -54,7 +55,7 @@ def test_health_window_forgets_a_bad_minute() -> None:
     assert p["level"] == "ok"
     assert 60.0 <= p["window_s"] <= 61.5
     assert p["ticks"] == round(p["window_s"] * 250)
-    json.dumps(p, allow_nan=False)  # JSON-ready for the websocket
+    json.dumps(p.to_wire(), allow_nan=False)  # JSON-ready for the websocket
 
 
 def test_health_level_from_compute_p99_alone() -> None:
@@ -86,12 +87,18 @@ def test_health_without_ticks_is_json_ready() -> None:
     clock, _, loop = _loop()
     p = HealthWindow(loop).sample(clock.now())
     assert p["ticks"] == 0 and p["tick_p99_s"] is None and p["state"] == "stopped"
-    json.dumps(p, allow_nan=False)
+    json.dumps(p.to_wire(), allow_nan=False)
 
 
 def test_engine_snapshot_and_stats_carry_health(rig: Any) -> None:
     rig.cmd(type="create_session", participant_code="P01", protocol="demo.toml")
     rig.engine.run_ticks(50)
     payload = rig.engine.health.sample(rig.clock.now())
-    assert rig.engine.snapshot()["health"] == payload
+    snap = rig.engine.snapshot()
+    assert snap["health"] == payload.to_wire()
+    # Typed inside: the snapshot's health and loop are staff-only Structs.
+    assert isinstance(snap.health, EngineHealth) and isinstance(snap.loop, LoopInfo)
+    assert snap.loop.ticks == 50 and snap.health.budget is not None
+    assert snap.health.participant() is None and snap.loop.participant() is None
+    assert "health" not in snap.participant() and "loop" not in snap.participant()
     assert rig.engine.stats()["health"]["ticks"] == 50
