@@ -162,6 +162,44 @@ def _fill_gaps(
     return times, samples, flags, n_drop, n_fill, n_unfilled, n_back
 
 
+def _clean_chunk(
+    t: np.ndarray, x: np.ndarray, state: QualityState
+) -> tuple[QualityResult, QualityState] | None:
+    """The result of a chunk with nothing to handle (all samples finite, no gap, no
+    backward step, no sample at a rail), else None. The engine reads chunks of one or
+    two samples every tick: this path does a few array reductions instead of the
+    general one's several dozen small-array operations, and returns what it would."""
+    cfg = state.config
+    if not np.isfinite(x).all():
+        return None
+    dt = np.diff(t) if state.last_t_s is None else np.diff(t, prepend=state.last_t_s)
+    if dt.size and not (dt.min() > 0 and dt.max() <= cfg.gap_factor / cfg.fs_hz):
+        return None
+    run = state.run
+    if cfg.rail_lo is not None or cfg.rail_hi is not None:
+        if cfg.rail_lo is not None and x.min() <= cfg.rail_lo:
+            return None
+        if cfg.rail_hi is not None and x.max() >= cfg.rail_hi:
+            return None
+        if run.any():  # a run at a rail ends with this chunk's first sample
+            run = np.zeros_like(run)
+    rep = state.report
+    n = x.shape[0]
+    report = QualityReport(
+        rep.n_in + n,
+        rep.n_out + n,
+        rep.n_nan,
+        rep.n_dropouts,
+        rep.n_filled,
+        rep.n_unfilled,
+        rep.n_backwards,
+        rep.n_saturated,
+        rep.n_saturation_runs,
+    )
+    new_state = QualityState(state.config, x[-1].copy(), float(t[-1]), run, report)
+    return QualityResult(t, x, np.zeros(n, dtype=np.uint8)), new_state
+
+
 def check_quality(
     t_s: np.ndarray, samples: np.ndarray, state: QualityState
 ) -> tuple[QualityResult, QualityState]:
@@ -178,6 +216,9 @@ def check_quality(
     if not np.isfinite(t).all():
         raise FeatureInputError("t_s: timestamps must be finite")
     cfg = state.config
+    clean = _clean_chunk(t, x, state)
+    if clean is not None:
+        return clean
     held, bad = _hold_nonfinite(x, state.last)
     times, out, flags, n_drop, n_fill, n_unfilled, n_back = _fill_gaps(t, held, state)
     if n_fill == 0:

@@ -118,3 +118,60 @@ def test_shape_errors() -> None:
         check_quality(_t(3), np.zeros((3, 3)), _state(2))
     with pytest.raises(FeatureInputError, match="finite"):
         check_quality(np.array([0.0, np.nan]), np.zeros((2, 2)), _state(2))
+
+
+@pytest.mark.parametrize("rails", [True, False])
+def test_short_clean_chunks_take_the_shortcut_and_equal_the_general_path(
+    rails: bool, monkeypatch
+) -> None:
+    """The engine's chunks of one or two samples, mostly clean, with a NaN, a gap, a
+    backward step and a run at the rail among them: chunk by chunk, check_quality
+    (whose clean chunks skip the general path) gives what the general path alone gives."""
+    from server.features import _quality
+
+    kw = {} if rails else {"rail_lo": None, "rail_hi": None}
+    rng = np.random.default_rng(3)
+    chunks: list[tuple[np.ndarray, np.ndarray]] = []
+    t0 = 0.0
+    for i in range(120):
+        n = 1 + i % 2
+        t = t0 + np.arange(n) / FS
+        x = rng.normal(0, 10, size=(n, 2))
+        if i == 30:
+            x[0, 1] = np.nan
+        if i == 50:
+            t = t + 0.05  # a dropout before this chunk
+        if i == 70:
+            t = t - 0.02  # a backward step
+        if 90 <= i < 94:
+            x[:, 0] = 127.0  # a run at the rail over chunks, ended by the next chunk
+        chunks.append((t, x))
+        t0 = float(t[-1]) + 1 / FS
+
+    real = _quality._clean_chunk
+    taken = []
+
+    def counting(t, x, state):
+        out = real(t, x, state)
+        taken.append(out is not None)
+        return out
+
+    def run(shortcut) -> list:
+        monkeypatch.setattr(_quality, "_clean_chunk", shortcut)
+        st, outs = _state(**kw), []
+        for t, x in chunks:
+            res, st = check_quality(t, x, st)
+            outs.append((res, st))
+        return outs
+
+    general = run(lambda t, x, state: None)
+    fast = run(counting)
+    assert sum(taken) > 100 and not all(taken)  # most chunks are clean, not all
+    for (r1, s1), (r2, s2) in zip(fast, general, strict=True):
+        np.testing.assert_array_equal(r1.t_s, r2.t_s)
+        np.testing.assert_array_equal(r1.samples, r2.samples)
+        np.testing.assert_array_equal(r1.flags, r2.flags)
+        assert r1.flags.dtype == r2.flags.dtype
+        assert s1.report == s2.report and s1.last_t_s == s2.last_t_s
+        np.testing.assert_array_equal(s1.last, s2.last)
+        np.testing.assert_array_equal(s1.run, s2.run)
