@@ -82,10 +82,9 @@ def test_a_task_whose_worker_is_killed_runs_again(client: Any, tmp_path: Path) -
 
 def test_a_task_whose_workers_keep_dying_is_reported_by_name(client: Any) -> None:
     with pytest.raises(TasksFailedError) as info:
-        run_tasks(client, square, [("ok", (3,))], lambda m: None)  # warm, then:
         run_tasks(client, always_die, [("VA07", ())], lambda m: None)
     err = info.value
-    assert [f.name for f in err.failures] == ["VA07"]
+    assert [f.name for f in err.failures] == ["VA07"] and err.results == {}
     assert "worker died" in err.failures[0].reason
     assert "VA07" in str(err)
 
