@@ -179,3 +179,12 @@ def test_cli_refuses_an_unknown_key_by_name(tmp_path: Path, capsys) -> None:
     assert rc == 2
     err = capsys.readouterr().err
     assert "unknown protocol key 'screen.pxperdeg'" in err and "px_per_deg" in err
+
+
+def test_settings_parse_as_json_values_or_bare_strings() -> None:
+    from server.demo import parse_setting
+
+    assert parse_setting("screen.px_per_deg=2, 5.5") == ("screen.px_per_deg", (2, 5.5))
+    assert parse_setting("strategy=keeps_low,true") == ("strategy", ("keeps_low", True))
+    with pytest.raises(DemoSettingsError, match="KEY=V1,V2"):
+        parse_setting("screen.px_per_deg")
