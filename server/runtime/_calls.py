@@ -114,7 +114,7 @@ def apply(engine: EngineAPI, call: EngineCall) -> object:
         case QuestionnaireAnsweredCall(session_id=sid, questionnaire=q, occasion=occasion):
             return engine.questionnaire_answered(sid, q, occasion)
         case StatsCall():
-            return dict(engine.stats())
+            return engine.stats()
         case ToolCall(func=func, args=args):
             tool = resolve(func)
             if not callable(tool):

@@ -15,6 +15,7 @@ import gc
 import time
 from typing import Any
 
+from server.runtime._payload_health import GcPauses
 from server.runtime._stats import Histogram
 
 
@@ -44,13 +45,10 @@ class GcMonitor:
             gc.callbacks.remove(self._callback)
             self._installed = False
 
-    def summary(self) -> dict[str, dict[str, float]]:
+    def summary(self) -> dict[str, GcPauses]:
+        """Pauses per generation that paused at all ("gen0" ..), in milliseconds."""
         return {
-            f"gen{g}": {
-                "count": h.count,
-                "max_ms": h.peak_s * 1e3,
-                "p99_ms": h.percentile(99) * 1e3,
-            }
+            f"gen{g}": GcPauses(count=h.count, max_ms=h.peak_s * 1e3, p99_ms=h.percentile(99) * 1e3)
             for g, h in self.pauses.items()
             if h.count
         }

@@ -3,7 +3,9 @@
 ``EngineHealth`` is the ``"health"`` topic's message and ``Snapshot.health``: the live
 loop's figures over the last minute (``_health.HealthWindow``), or the engine process's
 death while it is down (``_process_death.down_health``). ``LoopInfo`` is
-``Snapshot.loop``: the loop's figures since it started (``_stats.LoopStats``). Durations
+``Snapshot.loop``: the loop's figures since it started (``_stats.LoopStats``).
+``EngineStats`` is ``EngineAPI.stats()``: both, with the publisher's, the faults' and the
+collector's counters and, from an engine process, its relay's. Durations
 in seconds; the dashboard's health pill (web/static/js/dash_health.js) reads these
 names. The participant receives neither: machine load says nothing about the condition,
 but it is not the task page's business.
@@ -18,7 +20,7 @@ from typing import Annotated, ClassVar
 from server.runtime._payload_base import STAFF, Payload, Visibility
 from server.runtime._stats import LoopStats
 
-__all__ = ["EngineHealth", "HealthBudget", "LoopInfo", "loop_info"]
+__all__ = ["EngineHealth", "EngineStats", "GcPauses", "HealthBudget", "LoopInfo", "loop_info"]
 
 
 class HealthBudget(Payload, kw_only=True):
@@ -71,6 +73,33 @@ class LoopInfo(Payload, kw_only=True):
     lateness_p50_s: Annotated[float, STAFF]
     lateness_p99_s: Annotated[float, STAFF]
     lateness_max_s: Annotated[float, STAFF]
+
+
+class GcPauses(Payload, kw_only=True):
+    """The garbage collector's pauses of one generation (``_gc.GcMonitor``)."""
+
+    audience: ClassVar[Visibility] = STAFF
+    count: Annotated[int, STAFF]
+    max_ms: Annotated[float, STAFF]
+    p99_ms: Annotated[float, STAFF]
+
+
+class EngineStats(Payload, kw_only=True):
+    """Diagnostics for the dashboard and tools (``EngineAPI.stats``, ``GET /api/stats``).
+
+    ``loop`` is None while the engine process is down; the relay counters are those of
+    ``EngineProcess`` (None for an engine in the web process)."""
+
+    audience: ClassVar[Visibility] = STAFF
+    loop: Annotated[LoopInfo | None, STAFF] = None
+    health: Annotated[EngineHealth | None, STAFF] = None
+    publish: Annotated[dict[str, int], STAFF] = {}  # the publish pump's counters
+    faults: Annotated[dict[str, int], STAFF] = {}  # count per fault kind
+    gc: Annotated[dict[str, GcPauses], STAFF] = {}  # per generation ("gen0" ..)
+    relayed: Annotated[int | None, STAFF] = None
+    relay_errors: Annotated[int | None, STAFF] = None
+    relay_coalesced: Annotated[int | None, STAFF] = None
+    deaths: Annotated[int | None, STAFF] = None  # engine processes that died
 
 
 def loop_info(stats: LoopStats) -> LoopInfo:

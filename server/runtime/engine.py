@@ -55,8 +55,8 @@ from server.runtime.commands import (
     Role,
     is_allowed,
 )
-from server.runtime.payloads import EngineHealth, Payload, Snapshot, make_event
-from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport, Trainer
+from server.runtime.payloads import EngineHealth, EngineStats, Payload, Snapshot, make_event
+from server.runtime.ports import Publisher, Scene, SessionSummary, Trainer
 from server.storage import Answer, DataRoot
 
 _log = logging.getLogger(__name__)
@@ -400,15 +400,15 @@ class Engine:
             for info in self.data_root.list_sessions()
         ]
 
-    def stats(self) -> StatsReport:
+    def stats(self) -> EngineStats:
         """Loop timing, publisher counters, fault counts (for the dashboard and benchmarks)."""
-        return {
-            "loop": self.loop.stats().as_dict(),
-            "publish": self.pump.counters(),
-            "faults": self.faults.counts(),
-            "gc": self.gc.summary(),
-            "health": None if self.health.latest is None else self.health.latest.to_wire(),
-        }
+        return EngineStats(
+            loop=loop_info(self.loop.stats()),
+            publish=self.pump.counters(),
+            faults=self.faults.counts(),
+            gc=self.gc.summary(),
+            health=self.health.latest,
+        )
 
     @property
     def protocols_dir(self) -> Path:

@@ -41,7 +41,13 @@ from server.runtime._payload_base import (
     participant_view,
 )
 from server.runtime._payload_events import EVENT_KINDS, Event, make_event
-from server.runtime._payload_health import EngineHealth, HealthBudget, LoopInfo
+from server.runtime._payload_health import (
+    EngineHealth,
+    EngineStats,
+    GcPauses,
+    HealthBudget,
+    LoopInfo,
+)
 from server.runtime._payload_progress import (
     AcquisitionProgress,
     CalibrationProgress,
@@ -58,7 +64,9 @@ __all__ = [
     "ActivityInfo",
     "CalibrationProgress",
     "EngineHealth",
+    "EngineStats",
     "Event",
+    "GcPauses",
     "HealthBudget",
     "JsonDict",
     "LoopInfo",

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 from pydantic import BaseModel, ConfigDict
 
-from server.runtime.payloads import Payload, Snapshot
+from server.runtime.payloads import EngineStats, Payload, Snapshot
 
 if TYPE_CHECKING:  # only for annotations: the engine modules import this one
     from server.acquisition.keyboard import VirtualEmgInput
@@ -89,8 +89,8 @@ class Trainer(Protocol):
 JsonObject = dict[str, Any]
 """A JSON-ready mapping."""
 
-StatsReport = Mapping[str, object]
-"""Diagnostics for the dashboard and benchmarks (loop timing, counters; JSON-ready)."""
+StatsReport = EngineStats
+"""Diagnostics for the dashboard and benchmarks (loop timing, counters; a staff payload)."""
 
 
 class SessionSummary(BaseModel):

@@ -50,8 +50,8 @@ from server.runtime._process_death import death_fault, death_record, down_health
 from server.runtime._process_relay import relay
 from server.runtime._process_reply import EngineProcessError, read_reply
 from server.runtime.commands import Command, CommandResult, Role, is_allowed, parse_command
-from server.runtime.payloads import EngineHealth, Payload, Snapshot
-from server.runtime.ports import Publisher, Scene, SessionSummary, StatsReport
+from server.runtime.payloads import EngineHealth, EngineStats, Payload, Snapshot
+from server.runtime.ports import Publisher, Scene, SessionSummary
 from server.storage import Answer, DataRoot
 
 _log = logging.getLogger(__name__)
@@ -331,19 +331,21 @@ class EngineProcess:
             return CommandResult(ok=False, message=str(exc))
         return out if isinstance(out, CommandResult) else CommandResult(**out)
 
-    def stats(self) -> StatsReport:
-        own = {
-            "relayed": self.relayed,
-            "relay_errors": self.relay_errors,
-            "relay_coalesced": self.relay_coalesced,
-            "deaths": self.deaths,
-        }
-        if not self.running:
-            return {"loop": {}, "health": self.down_health().to_wire(), **own}
-        out = self._call(StatsCall())
-        if isinstance(out.get("health"), dict):
-            out["health"] = {**out["health"], **self._process_facts()}
-        return {**out, **own}
+    def stats(self) -> EngineStats:
+        """The engine's statistics with this relay's counters (only those, and the
+        health saying why, while the process is down)."""
+        out = EngineStats(health=self.down_health())
+        if self.running:
+            out = self._call(StatsCall())
+            if not isinstance(out, EngineStats):
+                raise EngineProcessError(f"stats: got {type(out).__name__}")
+            if out.health is not None:
+                health = msgspec.structs.replace(out.health, **self._process_facts())
+                out = msgspec.structs.replace(out, health=health)
+        return msgspec.structs.replace(
+            out, relayed=self.relayed, relay_errors=self.relay_errors,
+            relay_coalesced=self.relay_coalesced, deaths=self.deaths,
+        )  # fmt: skip
 
     def call(self, func: str, *args: Any) -> Any:
         """Run ``func(engine, *args)`` in the engine process (``"module:function"``; the

@@ -26,7 +26,7 @@ from server.api import Settings
 from server.intent import StepSignals  # the real type: the double cannot drift from it
 from server.protocol import load_protocol
 from server.runtime.commands import Command, CommandResult, Role, is_allowed
-from server.runtime.payloads import Snapshot, StaffMessage
+from server.runtime.payloads import EngineStats, Snapshot, StaffMessage
 from server.runtime.ports import ProgressCallback, SessionSummary, StatsReport
 from server.storage import Answer, DataRoot
 
@@ -118,7 +118,7 @@ class FakeEngine:
         ]
 
     def stats(self) -> StatsReport:
-        return {"loop": {}, "handled": len(self.handled)}
+        return EngineStats()
 
     def store_answers(self, session_id: str, answers: Sequence[Answer]) -> int:
         """Like ``Engine.store_answers`` for a session it has not open: a short-lived

@@ -9,7 +9,7 @@ from typing import Any
 from server.runtime import FakeClock
 from server.runtime._health import HealthWindow
 from server.runtime._loop import LoopRunner, TickInfo
-from server.runtime.payloads import EngineHealth, LoopInfo
+from server.runtime.payloads import EngineHealth, EngineStats, LoopInfo, encode_json
 
 
 class _Slow:
@@ -102,3 +102,7 @@ def test_engine_snapshot_and_stats_carry_health(rig: Any) -> None:
     assert snap.health.participant() is None and snap.loop.participant() is None
     assert "health" not in snap.participant() and "loop" not in snap.participant()
     assert rig.engine.stats()["health"]["ticks"] == 50
+    stats = rig.engine.stats()  # typed too, and strict JSON as GET /api/stats sends it
+    assert isinstance(stats, EngineStats) and stats.loop is not None
+    assert stats.loop.ticks == 50 and stats.relayed is None  # no relay in this process
+    assert json.loads(encode_json(stats))["loop"]["ticks"] == 50
