@@ -107,3 +107,62 @@ def test_a_failing_task_is_reported_and_the_others_delivered(client: Any) -> Non
 def test_task_names_must_be_unique(client: Any) -> None:
     with pytest.raises(ValueError, match="unique"):
         run_tasks(client, square, [("x", (1,)), ("x", (2,))], lambda m: None)
+
+
+def participant_killed_once(spec: Any, cfg: Any, marker: str, report: Report) -> Any:
+    """The demo's participant task, whose worker is SIGKILLed after the first trial of
+    its second block on the first attempt (``marker`` records that it happened)."""
+    from server.demo._run import participant_task
+
+    path = Path(marker)
+
+    def watch(msg: dict) -> None:
+        report(msg)
+        if msg.get("kind") == "trial" and msg.get("block_index") == 1 and not path.exists():
+            path.write_text(str(os.getpid()))
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    return participant_task(spec, cfg, watch)
+
+
+@pytest.mark.slow
+def test_a_participant_whose_worker_is_killed_continues_its_session(
+    client: Any, tmp_path: Path
+) -> None:
+    # A real (tiny) participant of the demo: 4 trials per block, 2 s timeout, 0.5 s
+    # dwell and calibration; the rerun after the kill must continue the same session.
+    from server.demo import DemoConfig, DemoPaths, participant_specs
+    from server.demo._run import prepare_demo
+    from server.storage import DataRoot
+
+    cfg = DemoConfig(
+        out=tmp_path / "demo",
+        participants=1,
+        amputee=False,
+        trials_per_block=4,
+        evaluations=10,
+        b_max_iter=10,
+        task={"timeout_s": 2.0, "dwell_s": 0.5, "rest_s": 0.3, "rest_max_s": 1.0},
+        acquisition={"fe_repetitions": 2, "urd_repetitions": 1, "move_s": 3.0, "hold_s": 0.5},
+        overrides={"calibration.contraction_s": 0.5, "calibration.rest_s": 0.5},
+        workers=2,
+    )
+    prepare_demo(cfg, DemoPaths(cfg.out))
+    (spec,) = participant_specs(cfg)
+    marker = tmp_path / "killed"
+    messages: list[dict] = []
+    out = run_tasks(
+        client, participant_killed_once, [("VA01", (spec, cfg, str(marker)))], messages.append
+    )
+    assert marker.exists()  # the first attempt was killed
+    outcome = out["VA01"]
+    sessions = [m for m in messages if m["kind"] == "session"]
+    assert [m["resumed"] for m in sessions] == [False, True]
+    assert outcome.resumed and outcome.session_id == sessions[0]["session_id"]
+    store = DataRoot(cfg.out, create=False).open_session(outcome.session_id)
+    assert store.integrity_check() == "ok"
+    trials = store.trials()
+    done = [(t.block_index, t.trial_index) for t in trials if t.outcome in ("success", "timeout")]
+    assert sorted(done) == sorted({(b, i) for b in range(4) for i in range(4)})
+    assert {t.outcome for t in trials} <= {"success", "timeout", "interrupted"}
+    assert outcome.trials == 16
