@@ -199,7 +199,11 @@ def run_participant(
             he.cmd(type="create_session", participant_code=spec.code, protocol=spec.protocol_file)
         state = he.state()
         sid = str(state["session_id"])
-        report({"kind": "session", "code": spec.code, "session_id": sid, "resumed": bool(existing)})
+        # A continued session (a rerun demo, or a task rerun after its worker died) has
+        # trials done already: the progress printer's count and ETA start from them.
+        done_before = _finished_trials(root.open_session(sid))[0] if existing else 0
+        report({"kind": "session", "code": spec.code, "session_id": sid,
+                "resumed": bool(existing), "trials_done": done_before})  # fmt: skip
         he.cmd(type="select_source", kind="virtual", settings=spec.source_settings(protocol))
         if not he.state().get("calibrated"):
             report({"kind": "stage", "code": spec.code, "stage": "calibration"})

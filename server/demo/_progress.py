@@ -92,6 +92,8 @@ class ProgressPrinter:
                 self._train_t0.setdefault(code, now)
             self.say(f"{self._who(code)}: {stage}")
         elif kind == "session":
+            # Set, not added: a participant rerun after its worker died reports again.
+            self.trials[code] = int(msg.get("trials_done") or 0)
             verb = "continuing" if msg.get("resumed") else "created"
             if msg.get("finished"):
                 verb = "already finished"

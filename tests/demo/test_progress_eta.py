@@ -60,3 +60,16 @@ def test_training_eta_is_per_participant_and_method(tmp_path: Path) -> None:
     assert lines[-1].endswith("ETA after the next report")
     p(_training(41, 100, 1.0, "M"))
     assert lines[-1].endswith("ETA 6 s")  # 40 in 4 s: 10/s, 59 left
+
+
+def test_a_continued_session_counts_its_finished_trials_once(tmp_path: Path) -> None:
+    # A participant rerun after its worker died reports its session again, with the
+    # trials the dead worker finished: the count is set from it, not added to.
+    p, lines, _clock = _printer(tmp_path)
+    p({"kind": "session", "code": "VA01", "session_id": "S", "resumed": False, "trials_done": 0})
+    for i in range(3):
+        p({"kind": "trial", "code": "VA01", "block_index": 0, "trial_index": i})
+    assert p.trials["VA01"] == 3
+    p({"kind": "session", "code": "VA01", "session_id": "S", "resumed": True, "trials_done": 2})
+    assert p.trials["VA01"] == 2  # the third was cut off by the kill and runs again
+    assert lines[-1].endswith("session S continuing")
