@@ -21,6 +21,8 @@ reach it through `server.viz.relay` behind their token (docs/viz.md).
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import math
 import threading
@@ -52,6 +54,11 @@ def _default_robot() -> LinkKinematics:
     from server.dynamics import puma560
 
     return puma560()
+
+
+def _quiet() -> contextlib.AbstractContextManager[object]:
+    """Drop what viser prints to stdout meanwhile (its logging goes through `logging`)."""
+    return contextlib.redirect_stdout(io.StringIO())
 
 
 def _disable_share_url(server: viser.ViserServer) -> bool:
@@ -131,14 +138,19 @@ class ObserverScene:
         self._stop = threading.Event()
         self._closed = False
 
-        self._server = viser.ViserServer(host=VISER_HOST, port=port, label=label, verbose=False)
+        # viser prints a banner with its own loopback address on start, and a line on stop,
+        # whatever `verbose` says: on serve's console that address sat beside the real
+        # observer URL (issue 14, defect 10), and it opens nothing from another machine.
+        with _quiet():
+            self._server = viser.ViserServer(host=VISER_HOST, port=port, label=label)
         try:
             self._handles: SceneHandles = build_scene(
                 self._server, self._geometry, self._style, _arc_range(kinematics)
             )
             _disable_share_url(self._server)
         except BaseException:
-            self._server.stop()
+            with _quiet():
+                self._server.stop()
             raise
         self._thread: threading.Thread | None = None
         if autostart:
@@ -222,7 +234,8 @@ class ObserverScene:
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
-        self._server.stop()
+        with _quiet():
+            self._server.stop()
 
     def __enter__(self) -> ObserverScene:
         return self

@@ -214,3 +214,13 @@ def test_share_url_requests_are_not_handled(manual_scene) -> None:
     assert _messages.ShareUrlRequest not in handlers
     assert _messages.ShareUrlDisconnect not in handlers
     assert _messages.GuiUpdateMessage in handlers  # the live registry, other handlers kept
+
+
+def test_viser_prints_nothing_on_start_and_stop(robot, capsys) -> None:
+    """Issue 14, defect 10: serve's console showed viser's banner with its loopback port
+    beside the observer URL; the observers' address is the relay's alone."""
+    scene = ObserverScene(robot, autostart=False)
+    port = scene.port
+    scene.close()
+    out = capsys.readouterr().out
+    assert str(port) not in out and "viser" not in out, out
