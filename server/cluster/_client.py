@@ -4,8 +4,9 @@ The embedded cluster has one worker *process* per core, each with one thread: a
 participant's simulation and M's training are CPU-bound Python and numba code that
 would share one interpreter lock in threads. Workers have no memory limit: a
 participant's memory is not Dask's data, and a nanny restarting a worker at a
-limit would rerun a long task for no reason. No dashboard is started (no port to
-claim on a shared machine). A worker process ends when the process that started the
+limit would rerun a long task for no reason. No dashboard is started, and the
+scheduler's HTTP routes take a random local port (no fixed port to claim on a shared
+machine). A worker process ends when the process that started the
 cluster dies (distributed's nanny watches its parent), so a killed study leaves no
 simulating orphans.
 
@@ -64,6 +65,10 @@ def open_client(
             processes=True,
             memory_limit=0,
             dashboard_address=None,
+            # The scheduler serves its health routes over HTTP even without a dashboard,
+            # by default on port 8787: a random local port instead, so two studies (or a
+            # researcher's own cluster) on one machine do not collide.
+            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.ERROR,
         )
         try:

@@ -126,6 +126,7 @@ def participant_killed_once(spec: Any, cfg: Any, marker: str, report: Report) ->
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(600)  # a hang guard: a whole (tiny) participant on a loaded machine
 def test_a_participant_whose_worker_is_killed_continues_its_session(
     client: Any, tmp_path: Path
 ) -> None:
