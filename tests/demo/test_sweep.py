@@ -16,7 +16,8 @@ from server.demo import DEMO_KEYS, DemoConfig, DemoSettingsError, Sweep, run_swe
 from server.protocol import load_protocol
 from server.storage import DataRoot
 
-pytestmark = pytest.mark.slow
+# A hang guard: the fixture runs two tiny sweeps (about 2 min at load 20 here).
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(600)]
 
 
 def tiny_base(out: Path, workers: int = 2) -> DemoConfig:
