@@ -7,11 +7,18 @@ SERIAL_TESTS := tests/api/test_fuzz.py tests/web tests/viz/test_browser.py
 
 # The core tests against the declared minimum versions: uv installs every direct
 # dependency at the lowest version pyproject.toml allows (--resolution lowest-direct)
-# into a scratch venv. A minimum the code has outgrown fails here.
+# into a scratch venv. A minimum the code has outgrown fails here. The tests are those
+# the minimums act on: the numerical core (numpy, scipy, numba, pin, scikit-learn), the
+# sources and the virtual participant (scipy.signal, pyxdf, pylsl), storage and export
+# (sqlite, pyarrow), settings and protocols (pydantic, pydantic-settings), the typed
+# payloads (msgspec) and the channel map from dataset through training to a live block.
+# The web layer and the browsers are left to `make test`.
 MIN_VENV := .venv-min
 MIN_TESTS := tests/features tests/mtu tests/dynamics tests/control tests/intent \
 	tests/kernels tests/modelfile tests/training tests/task tests/metrics tests/protocol \
-	tests/storage tests/api/test_settings.py tests/api/test_engine_mode.py
+	tests/storage tests/acquisition tests/participants tests/runtime/test_payloads.py \
+	tests/runtime/test_channel_map.py tests/runtime/test_muscle_channels.py \
+	tests/api/test_settings.py tests/api/test_engine_mode.py
 
 .PHONY: run test test-min lint format bench clean
 
@@ -32,8 +39,8 @@ test: $(STAMP)
 	# Run on their own afterwards: the schema fuzzing (under xdist schemathesis reports
 	# each API operation as one item) and the browser tests (chromium timed out beside
 	# a CPU-heavy test in the other worker).
-	$(BIN)/pytest -q -ra -n 2 --dist loadfile -m "not unfinished" $(patsubst %,--ignore=%,$(SERIAL_TESTS))
-	$(BIN)/pytest -q -ra -m "not unfinished" $(SERIAL_TESTS)
+	$(BIN)/pytest -q -ra -n 2 --dist loadfile $(patsubst %,--ignore=%,$(SERIAL_TESTS))
+	$(BIN)/pytest -q -ra $(SERIAL_TESTS)
 
 test-min: $(STAMP)
 	rm -rf $(MIN_VENV)
@@ -41,8 +48,11 @@ test-min: $(STAMP)
 	$(BIN)/uv pip install --quiet --python $(MIN_VENV)/bin/python --resolution lowest-direct -e '.[test]'
 	# numba's on-disk cache lives beside the sources: a cache of its own, so the two
 	# numba versions do not recompile each other's kernels.
-	NUMBA_CACHE_DIR=$(MIN_VENV)/numba-cache $(MIN_VENV)/bin/python -m pytest -q -ra -n 2 \
-		--dist loadfile -p no:cacheprovider $(MIN_TESTS)
+	# Hypothesis keeps its example database apart too: another version's saved examples
+	# would be replayed (or dropped) here.
+	NUMBA_CACHE_DIR=$(MIN_VENV)/numba-cache HYPOTHESIS_STORAGE_DIRECTORY=$(MIN_VENV)/hypothesis \
+		$(MIN_VENV)/bin/python -m pytest -q -ra -n 2 --dist loadfile -p no:cacheprovider \
+		$(MIN_TESTS)
 
 lint: $(STAMP)
 	$(BIN)/ruff check server tests benchmarks
