@@ -172,9 +172,17 @@ def _clean_chunk(
     cfg = state.config
     if not np.isfinite(x).all():
         return None
-    dt = np.diff(t) if state.last_t_s is None else np.diff(t, prepend=state.last_t_s)
-    if dt.size and not (dt.min() > 0 and dt.max() <= cfg.gap_factor / cfg.fs_hz):
-        return None
+    gap_s = cfg.gap_factor / cfg.fs_hz
+    if t.shape[0] <= 4:  # the engine's chunks: Python floats cost less than np.diff
+        prev = state.last_t_s
+        for now in t.tolist():
+            if prev is not None and not (0.0 < now - prev <= gap_s):
+                return None
+            prev = now
+    else:
+        dt = np.diff(t) if state.last_t_s is None else np.diff(t, prepend=state.last_t_s)
+        if not (dt.min() > 0 and dt.max() <= gap_s):
+            return None
     run = state.run
     if cfg.rail_lo is not None or cfg.rail_hi is not None:
         if cfg.rail_lo is not None and x.min() <= cfg.rail_lo:

@@ -131,6 +131,26 @@ def abort_trial(state: ReachState, t_s: float, reason: str) -> Result:
     return replace(state, phase=Phase.ABORTED, t_last_s=t_s, t_end_s=t_s, field_on=False), events
 
 
+def _at(s: ReachState, t_s: float) -> ReachState:
+    """``s`` with ``t_last_s = t_s``, what ``replace(s, t_last_s=t_s)`` gives. Every step
+    (1 kHz) makes one; the generic ``replace`` cost more than the step's own logic."""
+    return ReachState(
+        s.phase,
+        s.trial,
+        s.target_index,
+        s.target_rad,
+        t_s,
+        s.t_trial_start_s,
+        s.t_at_start_s,
+        s.t_shown_s,
+        s.t_entered_s,
+        s.entries,
+        s.near_misses,
+        s.field_on,
+        s.t_end_s,
+    )
+
+
 def reaching_step(
     state: ReachState,
     t_s: float,
@@ -147,7 +167,7 @@ def reaching_step(
     _check_time(state, t_s)
     if not math.isfinite(cursor_rad):
         raise ValueError(f"cursor_rad must be finite, got {cursor_rad}")
-    state = replace(state, t_last_s=t_s)
+    state = _at(state, t_s)
     events: list[ReachEvent] = []
     if state.phase is Phase.REST:
         state = _rest(state, t_s, cursor_rad, config, events)

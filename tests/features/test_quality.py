@@ -124,9 +124,10 @@ def test_shape_errors() -> None:
 def test_short_clean_chunks_take_the_shortcut_and_equal_the_general_path(
     rails: bool, monkeypatch
 ) -> None:
-    """The engine's chunks of one or two samples, mostly clean, with a NaN, a gap, a
-    backward step and a run at the rail among them: chunk by chunk, check_quality
-    (whose clean chunks skip the general path) gives what the general path alone gives."""
+    """The engine's chunks of one or two samples (and some of six), mostly clean, with a
+    NaN, a gap, a backward step, a repeated time and a run at the rail among them: chunk by chunk,
+    check_quality (whose clean chunks skip the general path) gives what the general path
+    alone gives."""
     from server.features import _quality
 
     kw = {} if rails else {"rail_lo": None, "rail_hi": None}
@@ -134,7 +135,7 @@ def test_short_clean_chunks_take_the_shortcut_and_equal_the_general_path(
     chunks: list[tuple[np.ndarray, np.ndarray]] = []
     t0 = 0.0
     for i in range(120):
-        n = 1 + i % 2
+        n = (1, 2, 6)[i % 3]  # the engine's 1-2 samples, and a longer chunk
         t = t0 + np.arange(n) / FS
         x = rng.normal(0, 10, size=(n, 2))
         if i == 30:
@@ -143,6 +144,8 @@ def test_short_clean_chunks_take_the_shortcut_and_equal_the_general_path(
             t = t + 0.05  # a dropout before this chunk
         if i == 70:
             t = t - 0.02  # a backward step
+        if i in (80, 85):  # a repeated timestamp, in a long and in a short chunk
+            t = float(chunks[-1][0][-1]) + np.arange(n) / FS
         if 90 <= i < 94:
             x[:, 0] = 127.0  # a run at the rail over chunks, ended by the next chunk
         chunks.append((t, x))

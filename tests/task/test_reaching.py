@@ -286,3 +286,31 @@ def test_config_from_the_paper_protocol() -> None:
     assert cfg.in_target(t + math.radians(1.4), t)
     assert not cfg.in_target(t + math.radians(1.4001), t)
     assert (cfg.dwell_s, cfg.timeout_s) == (3.0, 30.0)
+
+
+def test_the_per_step_copy_of_the_state_keeps_every_field() -> None:
+    """reaching_step copies the state with its time by naming each field (the generic
+    dataclasses.replace cost more than the step): a state with every field set apart
+    from its default comes back equal but for t_last_s, whatever fields are added."""
+    from dataclasses import fields, replace
+
+    from server.task._reaching import _at
+
+    values = {
+        "phase": Phase.IN_TARGET,
+        "trial": 7,
+        "target_index": 2,
+        "target_rad": 0.25,
+        "t_last_s": 10.0,
+        "t_trial_start_s": 3.0,
+        "t_at_start_s": 3.5,
+        "t_shown_s": 4.0,
+        "t_entered_s": 9.0,
+        "entries": 3,
+        "near_misses": 2,
+        "field_on": True,
+        "t_end_s": 11.0,
+    }
+    assert [f.name for f in fields(ReachState)] == list(values)  # a new field: set it here
+    s = ReachState(**values)
+    assert _at(s, 10.5) == replace(s, t_last_s=10.5)
