@@ -82,7 +82,10 @@ export function onProgress(p) {
     const x = p.repetition || 0;
     const lvl = p.cocontraction ? ` · ${p.cocontraction}` : "";
     const ax = p.axis ? ` · ${p.axis.toUpperCase()}` : "";
-    setProgress("p-acquisition", y ? x / y : 0, `Repetition ${x} of ${y}${ax}${lvl}`, x >= y && y > 0 && !p.running ? "done" : "");
+    // Never "done" from here: after the last repetition's end a redo can still follow
+    // (the clinician's, or a rejected repetition), and the row went done and back. The
+    // step's end says done (acquisition_end below; steps done after a reload).
+    setProgress("p-acquisition", y ? x / y : 0, `Repetition ${x} of ${y}${ax}${lvl}`);
     $("acq-redo-hint")?.remove();
   } else if (p.kind === "training") {
     const id = `p-train-${p.method}`;
