@@ -1,8 +1,7 @@
 """Browser tests: Debian's chromium driven by Playwright (no browser download).
 
-The server is the real app and the real Engine on a real uvicorn (ephemeral port),
-with the viser 3D view on a free loopback port; the controller and trainer are the
-test doubles of tests/api/_support.py.
+Each test starts its own server (the real app and Engine on a real uvicorn, see
+tests/web/test_session.py); this module holds the browser and the artifacts folder.
 """
 
 from __future__ import annotations
@@ -12,9 +11,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
-from server.api import create_app
-from tests.api._support import PASSWORD, make_settings, real_engine_factory, serve
 
 ARTIFACTS = Path(__file__).resolve().parents[1] / "_artifacts"
 CHROMIUM_ARGS = [
@@ -40,17 +36,6 @@ def chromium() -> Iterator[object]:
         browser = p.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
         yield browser
         browser.close()
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory) -> Iterator[tuple[str, object]]:
-    tmp = tmp_path_factory.mktemp("browser")
-    settings = make_settings(tmp, allowed_hosts=("127.0.0.1",), viser_enabled=True, viser_port=0)
-    app = create_app(settings, engine_factory=real_engine_factory)
-    svc = app.state.services
-    svc.accounts.add("admin", PASSWORD)
-    with serve(app) as port:
-        yield f"http://127.0.0.1:{port}", svc
 
 
 @pytest.fixture(scope="module")

@@ -1,8 +1,10 @@
 """A whole short session in chromium with the three roles at once (clinician, participant,
 observer): signal check, calibration, acquisition, training of M and B, a free-space and
-a force-field block with mid-block questionnaires, with reloads and dropped websockets
-in every phase. The protocol is tests/web/data/protocols/tiny.toml (every step takes a
-second or less); the controller and trainer are the test doubles of tests/api/_support.py.
+a force-field block with mid-block questionnaires; the pages reload or lose their
+websockets during calibration, acquisition, a paused block and a questionnaire, and the
+dashboard reloads after the signal check, the training and a block. The protocol is
+tests/web/data/protocols/tiny.toml (every step takes a second or less); the controller
+and trainer are the test doubles of tests/api/_support.py.
 
 Every wait is on a DOM state or a stored record with a generous timeout (no timing
 margins): the suite must pass on a busy 2-core machine. Layout is checked with geometry
@@ -27,12 +29,18 @@ pytestmark = [pytest.mark.browser, pytest.mark.slow, pytest.mark.timeout(900)]
 PROTOCOLS = Path(__file__).resolve().parent / "data" / "protocols"
 WIDE = {"width": 1440, "height": 900}
 BOOTH = {"width": 1280, "height": 800}  # paper.toml's axis (1600 px) does not fit: scaled
+# The observer's 3D view renders in software here (no GPU), on the main thread it shares
+# with the observer page and in the GPU process every page's frames go through: a smaller
+# window keeps that cost down (1024 px is the narrowest width the issue names).
+OBSERVER = {"width": 1024, "height": 640}
 T = 30_000  # generous timeout of every DOM wait [ms]
 RECONNECT = 1012  # "service restart": the pages must reconnect by themselves
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def site(tmp_path_factory) -> Iterator[tuple[str, Any]]:
+    """A server and engine of each test's own: a test that fails mid-session leaves no
+    session running under the next one."""
     tmp = tmp_path_factory.mktemp("session")
     settings = make_settings(
         tmp,
@@ -46,6 +54,15 @@ def site(tmp_path_factory) -> Iterator[tuple[str, Any]]:
     svc.accounts.add("admin", PASSWORD)
     with serve(app) as port:
         yield f"http://127.0.0.1:{port}", svc
+
+
+def _context(chromium: Any, viewport: dict[str, int]) -> Any:
+    """A browser context whose every wait, click and navigation (reloads too) times out
+    after ``T``."""
+    ctx = chromium.new_context(viewport=viewport)
+    ctx.set_default_timeout(T)
+    ctx.set_default_navigation_timeout(T)
+    return ctx
 
 
 def _poll(page: Any, condition: Callable[[], bool], what: str, timeout_ms: int = T) -> None:
@@ -99,8 +116,11 @@ def _login(ctx: Any, base: str) -> Any:
 
 
 def _cmd(dash: Any, selector: str) -> None:
+    """Click a command button once the server allows it. A command navigates nowhere: the
+    click does not wait for navigations (on a starved machine Playwright waited there for
+    30 s after the click was done); what the command does is what the caller waits for."""
     dash.wait_for_selector(f"{selector}:not([disabled])", timeout=T)
-    dash.click(selector)
+    dash.click(selector, no_wait_after=True)
 
 
 def _done(dash: Any, row: str) -> None:
@@ -156,13 +176,10 @@ def _layout_ok(dash: Any, width: int) -> None:
     assert clipped == [], f"clipped labels at {width} px: {clipped}"
 
 
-# Not yet passing end to end (issue 14 stays open): deselected from `make test` by the
-# `unfinished` marker and run with `pytest -m unfinished tests/web`.
-@pytest.mark.unfinished
 def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     base, svc = site
     errors: list[str] = []
-    clinic = chromium.new_context(viewport=WIDE)
+    clinic = _context(chromium, WIDE)
     dash = _login(clinic, base)
     dash.on("pageerror", lambda e: errors.append(f"dashboard: {e}"))
 
@@ -189,7 +206,7 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
 
     # --- the participant (1280 px window, no cookie) and the observer
     _mark("2")
-    booth = chromium.new_context(viewport=BOOTH)
+    booth = _context(chromium, BOOTH)
     task = booth.new_page()
     task.on("pageerror", lambda e: errors.append(f"task: {e}"))
     task.goto(p_url)
@@ -207,10 +224,13 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     # The canvas is redrawn every animation frame.
     _poll(task, lambda: int(task.get_attribute("#task", "data-frames") or 0) > 60, "60 frames")
 
-    watch = chromium.new_context(viewport=WIDE)
+    watch = _context(chromium, OBSERVER)
     obs = watch.new_page()
     obs.on("pageerror", lambda e: errors.append(f"observer: {e}"))
-    obs.goto(o_url)
+    # The observer's navigations wait for nothing but the new document: its pill is what
+    # says the page is up (its 3D view, checked at the end, renders in software here and
+    # on a starved machine held the page's load events back for more than 30 s).
+    obs.goto(o_url, wait_until="commit")
     _observer_says(obs, "open")
 
     # --- signal check, then a dashboard reload: its result is still there
@@ -241,7 +261,8 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     task.reload()
     task.wait_for_selector("#conn-dot.ok", timeout=T)
     assert task.is_checked("#vemg-toggle")
-    obs.reload()
+    obs.reload(wait_until="commit")
+    _observer_says(obs, "open")
     _done(dash, "#p-acquisition")
 
     # --- training M and B; a reload shows both as done (defect 5: rows showed "—")
@@ -280,6 +301,9 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     _mark("8")
     # the questionnaire -> task transition and trial 2 waits for the task screen
     task.wait_for_url("**/questionnaire/**", timeout=T)
+    task.reload()  # a reload in the questionnaire: the same form, still open
+    task.wait_for_selector("#q-Q1 input[type=radio]")
+    assert not _form_closed(task)
     task.click("#submit")  # nothing answered: the required item shows its error
     task.wait_for_selector("#form-errors", timeout=T)
     assert task.locator(".item-error").count() == 1
@@ -322,8 +346,9 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     _cmd(dash, "#start-block")
     task.wait_for_selector("#ready:visible", timeout=T)
     _pause(dash)
-    for page in (dash, task, obs):
-        page.reload()
+    for page in (dash, task):
+        page.reload(wait_until="domcontentloaded")
+    obs.reload(wait_until="commit")
     _drop_sockets(svc)
     task.wait_for_selector("#overlay-big:has-text('Paused')", timeout=T)
     dash.wait_for_selector("#top-phase:has-text('paused')", timeout=T)
@@ -331,24 +356,31 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     _cmd(dash, "#resume")
     task.wait_for_selector("#ready:visible", timeout=T)
     task.click("#ready")
-    # A skip racing a submission: exactly one of them wins, and nothing is lost silently.
-    task.wait_for_url("**/questionnaire/**", timeout=T)
+    # A skip racing a submission: the answers are sent, and the clinician's skip right
+    # behind them (dispatched: by the time it lands the button may already be disabled,
+    # since the answers were stored; then no skip is sent). Exactly one of them wins, and
+    # the participant's page says which: stored, or refused in words.
+    task.wait_for_url("**/questionnaire/**")
     task.locator("#q-Q1 input[type=radio]").first.check()
-    dash.wait_for_selector("#skip-questionnaire:not([disabled])", timeout=T)
-    dash.click("#skip-questionnaire", no_wait_after=True)
+    dash.wait_for_selector("#skip-questionnaire:not([disabled])")
     task.click("#submit", no_wait_after=True)
-    decided = lambda: _events(svc, sid, "questionnaire_skipped") + _answers(svc, sid)  # noqa: E731
-    _poll(task, lambda: decided() >= 3, "the race decided")
-    skipped = _events(svc, sid, "questionnaire_skipped") - 1
-    answered = _answers(svc, sid) - 1
-    assert skipped + answered == 1, (skipped, answered)
+    dash.locator("#skip-questionnaire").dispatch_event("click")
+    outcome = task.locator("h1:has-text('Thank you'), h1:has-text('Questionnaire')")
+    outcome.wait_for()
+    stored = outcome.inner_text() == "Thank you"
+    if not stored:
+        assert "not open" in task.inner_text("main"), task.inner_text("main")
+    task.click("main .panel a.button")  # "Continue" / "Back to the task"
     # The last form (after the block's trial 2): declined by the participant.
-    task.goto(p_url)  # the confirmed link opens the task page, which opens the form due
-    task.wait_for_url("**/questionnaire/**occasion=1", timeout=T)
+    task.wait_for_url("**/questionnaire/**occasion=1")
     task.click("#decline-link")
     task.click("#decline")
-    task.wait_for_selector("h1:has-text('Thank you')", timeout=T)
-    dash.wait_for_selector("#top-phase:has-text('done')", timeout=T)
+    task.wait_for_selector("h1:has-text('Thank you')")
+    dash.wait_for_selector("#top-phase:has-text('done')")
+    # Of the race, one record: the answers or the skip (block 1's first form was answered
+    # and its second skipped; the last form was declined).
+    answered, skipped = _answers(svc, sid) - 1, _events(svc, sid, "questionnaire_skipped") - 1
+    assert (answered, skipped) == ((1, 0) if stored else (0, 1)), (stored, answered, skipped)
 
     # --- protocol complete: every start command is refused, with the server's reason
     _mark("12")
@@ -376,7 +408,8 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     # --- the report: built on the server, opened in its own tab
     _mark("14")
     _cmd(dash, "#report-build")
-    dash.wait_for_selector("#report-link:not([hidden])", timeout=60_000)
+    # (the analysis draws its figures: CPU-bound, a minute under load; it reports progress)
+    dash.wait_for_selector("#report-link:not([hidden])", timeout=300_000)
     with clinic.expect_page() as report_tab:
         dash.click("#report-link")
     report_tab.value.wait_for_load_state()
@@ -407,16 +440,13 @@ def _waiting_or_running(svc: Any) -> bool:
     )
 
 
-# Not yet passing end to end (issue 14 stays open): deselected from `make test` by the
-# `unfinished` marker and run with `pytest -m unfinished tests/web`.
-@pytest.mark.unfinished
 def test_virtual_participant_runs_a_block_without_anyone_pressing_ready(
     chromium, site, artifacts
 ) -> None:
     """Defect 8: the virtual participant presses its own Ready; the participant page, open
     beside it, shows the task inside its window."""
     base, svc = site
-    clinic = chromium.new_context(viewport=WIDE)
+    clinic = _context(chromium, WIDE)
     dash = _login(clinic, base)
     dash.fill("#new-code", "V01")
     dash.select_option("#new-protocol", "tiny.toml")
@@ -428,7 +458,7 @@ def test_virtual_participant_runs_a_block_without_anyone_pressing_ready(
     dash.wait_for_selector("#source-state.ok", timeout=T)
     dash.click("#new-participant-link")
     p_url = dash.inner_text(".link-row[data-role=participant] .url", timeout=T)
-    booth = chromium.new_context(viewport=BOOTH)
+    booth = _context(chromium, BOOTH)
     task = booth.new_page()
     task.goto(p_url)
     task.click("#start")
@@ -452,7 +482,7 @@ def test_one_time_password_must_be_changed_at_first_login(chromium, site) -> Non
     """First run: a one-time password opens only the password change; then the dashboard."""
     base, svc = site
     svc.accounts.add("nurse", PASSWORD, must_change=True)
-    ctx = chromium.new_context(viewport=WIDE)
+    ctx = _context(chromium, WIDE)
     page = ctx.new_page()
     page.goto(f"{base}/dashboard")
     page.fill("#username", "nurse")
