@@ -301,6 +301,9 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     _mark("8")
     # the questionnaire -> task transition and trial 2 waits for the task screen
     task.wait_for_url("**/questionnaire/**", timeout=T)
+    # The Progress card's block row has counted on (defect 5: it stayed at "trial 1 of 4"
+    # while the participant's page counted on): trial 1 done, or trial 2 next.
+    _poll(dash, lambda: _counted_on(dash.inner_text("#p-block")), "the block row counts on")
     task.reload()  # a reload in the questionnaire: the same form, still open
     task.wait_for_selector("#q-Q1 input[type=radio]")
     assert not _form_closed(task)
@@ -426,6 +429,11 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     assert errors == []
     for ctx in (clinic, booth, watch):
         ctx.close()
+
+
+def _counted_on(row: str) -> bool:
+    """The block row after trial 1 of 2: "1 of 2 trials done" or "trial 2 of 2"."""
+    return "1 of 2 trials done" in row or "trial 2 of 2" in row
 
 
 def _waiting_or_running(svc: Any) -> bool:
