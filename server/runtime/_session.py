@@ -32,20 +32,44 @@ STATE_NAMES: tuple[str, ...] = state_schema().names
 Publish = Callable[[str, Payload], None]
 
 
+# Fewer finished trials than this are no pattern: no note on their timeouts.
+_NOTE_MIN_TRIALS = 3
+_TIMEOUT_ADVICE = (
+    "the target may be out of reach at this screen scale or the model may not follow"
+    " the participant; check the signal and the training result"
+)
+
+
+def timeout_note(n_timeouts: int, n_done: int, n_trials: int) -> str | None:
+    """A sentence for the clinician when all or most (more than half) of a block's
+    finished trials timed out, else None: a timeout is a failed reach, and a block of
+    them usually means the set-up, not the participant, is at fault."""
+    if n_done < _NOTE_MIN_TRIALS or 2 * n_timeouts <= n_done:
+        return None
+    so_far = "" if n_done >= n_trials else " so far"
+    if n_timeouts == n_done:
+        return f"all {n_done} trials{so_far} timed out: {_TIMEOUT_ADVICE}."
+    return f"{n_timeouts} of the {n_done} trials{so_far} timed out: {_TIMEOUT_ADVICE}."
+
+
 def block_result(rows: Any, n_trials: int) -> dict[str, Any]:
-    """SR, TR and NM of a block's finished trials (DESIGN §3.11), with the counts."""
+    """SR, TR and NM of a block's finished trials (DESIGN §3.11), with the counts and,
+    when all or most of them timed out, a ``note`` in words (see ``timeout_note``)."""
     rows = list(rows)
     ok = [r for r in rows if r[0] == "success"]
     tr = [float(r[1]) for r in ok if r[1] is not None]
     nm = [int(r[2]) for r in rows if r[2] is not None]
+    n_timeouts = sum(1 for r in rows if r[0] == "timeout")
+    note = timeout_note(n_timeouts, len(rows), n_trials)
     return {
         "trials_done": len(rows),
         "trials_in_block": n_trials,
         "successes": len(ok),
-        "timeouts": sum(1 for r in rows if r[0] == "timeout"),
+        "timeouts": n_timeouts,
         "success_rate_percent": 100.0 * len(ok) / len(rows) if rows else None,
         "time_to_reach_mean_s": sum(tr) / len(tr) if tr else None,
         "near_misses_mean": sum(nm) / len(nm) if nm else None,
+        **({"note": note} if note else {}),
     }
 
 
