@@ -38,6 +38,14 @@ NOT_SAVED = (
     " experimenter, then press Submit again."
 )
 
+# A submission whose form is no longer due: its form was shown (the submission carries
+# the page's signed time), so it was closed since (a skip, an aborted block) and the
+# answers are not stored. The participant reads that, and what to do next.
+CLOSED_BEFORE_ANSWERS = (
+    "This questionnaire was closed by the study team before your answers arrived;"
+    " they were not recorded. Please continue with the task."
+)
+
 
 class QuestionnaireUnavailableError(LookupError):
     """The session's protocol has no such questionnaire, or it is not due now."""
@@ -128,7 +136,7 @@ def submit(
     if already_answered(svc, session_id, target):
         return SubmitResult(False, "duplicate", message="These answers were already recorded.")
     if due(svc, session_id) != target:
-        return SubmitResult(False, "not_due", message="This questionnaire is not open now.")
+        return SubmitResult(False, "not_due", message=CLOSED_BEFORE_ANSWERS)
     errors = validate_answers(q, values)
     if errors:
         return SubmitResult(False, "invalid", errors=errors)
@@ -151,7 +159,7 @@ def submit(
     except DuplicateAnswerError:
         return SubmitResult(False, "duplicate", message="These answers were already recorded.")
     except QuestionnaireClosedError:  # skipped or declined a moment before
-        return SubmitResult(False, "not_due", message="This questionnaire is not open now.")
+        return SubmitResult(False, "not_due", message=CLOSED_BEFORE_ANSWERS)
     except Exception:  # disk full, storage timeout, engine process gone: never a 500
         # The engine keeps the answers in memory and tells the clinician (a storage
         # fault); the participant's page keeps them too and may submit again.

@@ -129,7 +129,9 @@ def test_answers_sent_after_a_skip_are_refused_in_words_and_not_stored(live: Liv
     data = {**hidden, **{f"item_{k}": v for k, v in ANSWERS.items()}}
     resp = live.client.post(FORM.format(live.token), data=data)
     assert resp.status_code == 409
-    assert "not stored" in resp.text or "not open now" in resp.text
+    # the participant reads what happened to the answers and what to do next
+    assert "closed by the study team before your answers arrived" in resp.text
+    assert "they were not recorded. Please continue with the task." in resp.text
     store = live.stored()
     assert store.answers() == []
     assert len(store.events("questionnaire_skipped")) == 1

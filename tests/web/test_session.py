@@ -372,7 +372,7 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     outcome.wait_for()
     stored = outcome.inner_text() == "Thank you"
     if not stored:
-        assert "not open" in task.inner_text("main"), task.inner_text("main")
+        assert "they were not recorded" in task.inner_text("main"), task.inner_text("main")
     task.click("main .panel a.button")  # "Continue" / "Back to the task"
     # The last form (after the block's trial 2): declined by the participant.
     task.wait_for_url("**/questionnaire/**occasion=1")
