@@ -154,8 +154,9 @@ def load_dataset(
     """Load, validate and prepare a training dataset (see the module docstring).
 
     ``channels``: the channel map M and B train on; None: the ``[channels]`` of the
-    protocol the session recorded, else (an export, or a session without protocol)
-    the protocol's default map. Recorded in ``describe()`` with where it came from.
+    protocol the session recorded (a session folder, or an export's ``protocol``
+    table), else (a dataset without protocol) the protocol's default map. Recorded in
+    ``describe()`` with where it came from.
     """
     raw = read_recording(path)
     names, emg_t, emg, fs = _emg(raw)

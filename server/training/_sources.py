@@ -32,7 +32,8 @@ class RawEvent:
 @dataclass(frozen=True, slots=True)
 class RawRecording:
     """Streams as ``(t_s (n,), {column: (n,)})``; events in commit order; meta as stored;
-    the session's resolved protocol (parsed JSON) if it records one (exports do not)."""
+    the session's resolved protocol (parsed JSON) if it records one (a session does, and
+    an export carries it in its ``protocol`` table)."""
 
     path: Path
     source: str  # "session" | "csv" | "parquet"
@@ -163,7 +164,24 @@ def _read_export(folder: Path, fmt: str, names: tuple[str, ...]) -> RawRecording
             if kind not in EVENT_KINDS or t is None or not np.isfinite(float(t)):
                 continue
             events.append(RawEvent(float(t), kind, _json(cols["payload_json"][i], ef)))
-    return RawRecording(folder, fmt, streams, tuple(events), _export_meta(folder, fmt))
+    meta = _export_meta(folder, fmt)
+    return RawRecording(folder, fmt, streams, tuple(events), meta, _export_protocol(folder, fmt))
+
+
+def _export_protocol(folder: Path, fmt: str) -> dict[str, Any] | None:
+    """The session's resolved protocol from the exported ``protocol`` table (the row with
+    the highest id wins, as in the session), or None for an export without it (exports made
+    before the table was exported, or hand-made datasets: those train on the default map)."""
+    f = folder / f"protocol.{fmt}"
+    if not f.is_file():
+        return None
+    cols = _read_table(f, fmt)
+    texts = cols.get("protocol_json")
+    if texts is None or len(texts) == 0:
+        return None
+    last = int(np.argmax(cols["id"])) if "id" in cols else len(texts) - 1
+    protocol = _json(texts[last], f)
+    return protocol or None
 
 
 def _json(text: Any, where: Path) -> dict[str, Any]:

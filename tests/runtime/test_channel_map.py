@@ -72,6 +72,19 @@ def test_the_dataset_and_the_training_use_the_protocols_map(trained) -> None:
     assert trained["B"]["mlp"]["x_mean"].__len__() == 4  # one input per baseline channel
 
 
+@pytest.mark.parametrize("fmt", ["csv", "parquet"])
+def test_an_export_trains_on_the_sessions_map(trained, tmp_path: Path, fmt: str) -> None:
+    """An export carries the session's protocol (its ``protocol`` table), so training
+    from the export folder uses the same map as training from the session."""
+    from server.storage.export import export_session
+
+    export_session(trained["root"] / "ds", fmt, tmp_path / fmt)
+    ds = load_dataset(tmp_path / fmt)
+    assert ds.channels == trained["ds"].channels
+    assert ds.describe()["channel_map"]["from"] == "protocol of the session"
+    np.testing.assert_array_equal(m_rows(ds, "train").e, m_rows(trained["ds"], "train").e)
+
+
 def test_the_controllers_read_the_recorded_channels(trained) -> None:
     m = make_controller(trained["M"])
     assert isinstance(m, MController) and m.channels == (2, 5)
