@@ -166,7 +166,7 @@ def _print_profile(profiler: cProfile.Profile, top: int) -> None:
     for (path, line, name), (_, ncalls, tt, ct, _) in rows[:top]:
         where = f"{Path(path).parent.name}/{Path(path).name}:{line}" if line else path
         share = 100.0 * ct / total if total else 0.0
-        print(f"  {share:5.1f} %  {ct:7.2f} s cum {tt:6.2f} s own {ncalls:8d} calls  {name}  {where}")
+        print(f"  {share:5.1f} %  {ct:7.2f} s cum {tt:6.2f} s own {ncalls:8d} calls", name, where)
 
 
 if __name__ == "__main__":

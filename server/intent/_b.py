@@ -82,7 +82,11 @@ def b_step(state: BState, tau_ext_nm: float, model: BModel) -> tuple[BState, Ste
     q_f, dq_f, _ = plant_step_scalar(
         state.q_f_rad, state.dq_f_rad_s, tau_f, tau_ext_nm, model.dt_s, cv
     )
-    new = replace(state, q_f_rad=float(q_f), dq_f_rad_s=float(dq_f))
+    # Built field by field, what replace(state, q_f_rad=..., dq_f_rad_s=...) gives: the
+    # generic replace cost about as much as the step's arithmetic (1 kHz).
+    new = BState(
+        state.q_r_rad, state.dq_r_rad_s, float(q_f), float(dq_f), state.deriv_z, state.history
+    )
     return new, StepSignals(
         q_r_rad=state.q_r_rad,
         dq_r_rad_s=state.dq_r_rad_s,

@@ -182,7 +182,10 @@ def _rest(
     tol = cfg.start_tolerance_rad
     at_start = tol is None or abs(cursor_rad - cfg.start_rad) <= tol
     t_at = (s.t_at_start_s if s.t_at_start_s is not None else t_s) if at_start else None
-    s = replace(s, t_at_start_s=t_at)
+    # Copied only when it changes: the rest lasts seconds at 1 kHz, and an unchanged
+    # field gives an equal state (the copy was a tenth of the step's cost).
+    if t_at != s.t_at_start_s:
+        s = replace(s, t_at_start_s=t_at)
     in_rest = t_s - s.t_trial_start_s
     held = tol is None or (t_at is not None and t_s - t_at >= cfg.start_hold_s - TIME_EPS_S)
     forced = cfg.rest_max_s is not None and in_rest >= cfg.rest_max_s - TIME_EPS_S
