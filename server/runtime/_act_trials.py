@@ -22,6 +22,13 @@ The trial row's measures record ``pauses`` and ``paused_s``. ``abort_and_repeat`
 (confirmed by the clinician) closes the running trial as "aborted" with reason
 "abort_and_repeat" and runs the same trial again as a new attempt.
 
+A source lost while the block runs (the keyboard/mouse page's socket dropped, an
+armband out of range: its drives fall back to rest, so the cursor no longer follows
+the participant) pauses the block by itself (``paused`` with reason "source_lost"),
+and a running trial is closed as "aborted" with reason "source_lost" and repeated:
+its reach is no longer the participant's. When the source streams again the block
+resumes by itself (``resumed`` by "source"), unless the clinician paused it meanwhile.
+
 The features are normalised by the model's own normaliser when it carries one (the
 training maxima), else by the session's calibration (``normalizer_source`` "model" /
 "calibration", stored with every ``block_segment_start`` event).
@@ -106,6 +113,7 @@ class Trials(Activity):
         self._t_start_s = 0.0
         self._width_rad = 2.0 * config.target_radius_px / config.px_per_rad
         self._idx: dict[str, int] = {}
+        self._paused_by_source = False  # the pause is the source loss's (it ends it)
 
     @property
     def trial_index(self) -> int:
@@ -155,6 +163,7 @@ class Trials(Activity):
             last = ctx.rows_norm[-1]
             self._u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
         self._virtual_participant(ctx.t_s, s)
+        self._watch_source(ctx.t_s, s)
         fv = self.field_vector
         start_rad = self.config.start_rad
         run_task = not (self.waiting or self.paused or self.done)
@@ -199,6 +208,21 @@ class Trials(Activity):
             self.ready(t_s, s, by="virtual_participant")
         if self.awaiting_task_shown:
             self.task_shown(t_s, s, None, by="virtual_participant")
+
+    def _watch_source(self, t_s: float, s: LiveSession) -> None:
+        """Pause (and abort the running trial) while the source is lost; resume when it
+        streams again, if the pause was the loss's (see the module docstring)."""
+        source = getattr(s.frontend, "source", None)
+        state = getattr(getattr(source, "state", None), "value", None)
+        if state == "lost":
+            if not (self.paused or self.waiting or self.done):
+                self._abort_trial(t_s, s, "source_lost")  # nothing when none runs
+                self.pause(t_s, s, reason="source_lost")
+                self._paused_by_source = True
+        elif self._paused_by_source:
+            self._paused_by_source = False
+            if self.paused and state == "streaming":
+                self.resume(t_s, s, by="source")
 
     def _row(self, t: float, s: LiveSession) -> None:
         fill_state_row(
@@ -349,29 +373,33 @@ class Trials(Activity):
             block_index=self.step.block_index,
         )
 
-    def pause(self, t_s: float, session: LiveSession) -> None:
+    def pause(self, t_s: float, session: LiveSession, reason: str = "clinician") -> None:
+        """Pause the block; ``reason`` "clinician" (the command) or "source_lost"."""
         if self.paused:
             raise CommandRefusedError("Already paused.")
         self.paused = True
+        self._paused_by_source = False
         active = self.task.state.active
         self.task_clock.pause(t_s, active)
         session.emit(
             "paused",
             t_s,
-            {"phase": self.phase, "trial_paused": active},
+            {"phase": self.phase, "trial_paused": active, "reason": reason},
             block_index=self.step.block_index,
             trial_index=self.trial_index if active else None,
         )
 
-    def resume(self, t_s: float, session: LiveSession) -> None:
+    def resume(self, t_s: float, session: LiveSession, by: str = "clinician") -> None:
+        """Resume the block; ``by`` "clinician" (the command) or "source" (streams again)."""
         if not self.paused:
             raise CommandRefusedError("Not paused.")
         paused_s = self.task_clock.resume(t_s, self.task.state.active)
         self.paused = False
+        self._paused_by_source = False
         session.emit(
             "resumed",
             t_s,
-            {"phase": self.phase, "paused_s": paused_s},
+            {"phase": self.phase, "paused_s": paused_s, "by": by},
             block_index=self.step.block_index,
         )
 

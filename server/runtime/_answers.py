@@ -113,7 +113,7 @@ def tell_and_hold(runner: Any, faults: Any, t_s: float, exc: AnswersNotStoredErr
     if act is not None and not act.paused:
         # A questionnaire cannot pause: it stays open, and the protocol waits for it.
         with contextlib.suppress(Exception):
-            act.pause(t_s, runner.session)
+            act.pause(t_s, runner.session, reason="answers_not_stored")
 
 
 def store_submission(
