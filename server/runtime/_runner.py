@@ -132,11 +132,14 @@ class SessionRunner:
         act = self.activity
         if act is None:
             return
+        was_paused = act.paused
         act.on_tick(ctx)
         if isinstance(act, Trials):
             for r in act.results:
                 self.trials_done.add((act.step.block_index, r["trial_index"]))
-            if len(act.results) != self._n_results:  # "trial 3 of 4" on every page
+            # "trial 3 of 4" on every page; "paused" when a lost source paused the block
+            paused_changed = act.paused != was_paused
+            if len(act.results) != self._n_results or paused_changed:
                 self._n_results = len(act.results)
                 if not act.done:
                     self.session_changed(ctx.t_s)

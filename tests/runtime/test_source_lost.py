@@ -42,6 +42,7 @@ def test_a_socket_dropped_mid_trial_pauses_the_block_and_repeats_the_trial(rig) 
     (aborted,) = rig.rec.of("events", "trial_aborted")
     assert aborted["trial_index"] == 0 and aborted["reason"] == "source_lost"
     assert rig.engine.snapshot()["phase"] == "paused"
+    assert rig.rec.of("session")[-1]["phase"] == "paused"  # every page is told at once
     assert len(rig.rec.of("events", "trial_start")) == 1  # nothing starts while lost
     _feed(rig, 0.2, send=True)  # the page reconnected and sends again
     (resumed,) = rig.rec.of("events", "resumed")
