@@ -26,7 +26,6 @@ participants are recognised from their stores and not run again).
 from __future__ import annotations
 
 import contextlib
-import json
 import time
 import traceback
 from collections.abc import Callable, Iterator
@@ -39,9 +38,10 @@ from server.protocol import Protocol
 
 from ._config import DemoConfig, ParticipantSpec, participant_specs
 from ._engine import DemoRunError
+from ._identity import check_identity_file
 from ._participant import DemoPaths, ParticipantOutcome, run_participant
 from ._progress import ProgressPrinter
-from ._protocol import DemoSettingsError, demo_protocols, study_blocks, write_protocol
+from ._protocol import demo_protocols, study_blocks, write_protocol
 
 CONFIG_FILE = "config.json"
 
@@ -85,19 +85,7 @@ def tasks_failed(exc: TasksFailedError, what: str) -> DemoRunError:
 
 
 def _check_config(cfg: DemoConfig, paths: DemoPaths) -> None:
-    path = paths.demo / CONFIG_FILE
-    ident = cfg.identity()
-    if path.is_file():
-        old = json.loads(path.read_text())
-        if old != ident:
-            diff = sorted(k for k in set(old) | set(ident) if old.get(k) != ident.get(k))
-            raise DemoSettingsError(
-                f"--out {cfg.out}: holds a demo with other settings ({', '.join(diff)});"
-                " use a new --out or the same settings to continue it"
-            )
-        return
-    paths.demo.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(ident, indent=2, sort_keys=True))
+    check_identity_file(paths.demo / CONFIG_FILE, cfg.identity(), cfg.out, "a demo")
 
 
 def prepare_demo(cfg: DemoConfig, paths: DemoPaths) -> dict[str, Protocol]:

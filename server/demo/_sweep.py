@@ -39,6 +39,7 @@ from server.analysis import (
 from server.cluster import Report, TasksFailedError, run_tasks
 
 from ._config import DemoConfig, ParticipantSpec, participant_specs
+from ._identity import check_identity_file
 from ._keys import UnknownKeyError, check_key
 from ._participant import DemoPaths, ParticipantOutcome
 from ._progress import ProgressPrinter
@@ -173,17 +174,7 @@ def validate_sweep(sweep: Sweep) -> list[tuple[SweepPoint, int, DemoConfig]]:
 
 
 def _check_sweep_file(sweep: Sweep) -> None:
-    path = sweep.base.out / SWEEP_FILE
-    ident = sweep.identity()
-    if path.is_file():
-        if json.loads(path.read_text()) != ident:
-            raise DemoSettingsError(
-                f"--out {sweep.base.out}: holds a sweep with another grid or other settings;"
-                " use a new --out or the same command to continue it"
-            )
-        return
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(ident, indent=2, sort_keys=True))
+    check_identity_file(sweep.base.out / SWEEP_FILE, sweep.identity(), sweep.base.out, "a sweep")
 
 
 def sweep_participant_task(

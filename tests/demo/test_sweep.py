@@ -131,7 +131,7 @@ def test_the_same_sweep_again_reruns_nothing(swept: dict) -> None:
 
 def test_another_grid_in_the_same_folder_is_refused(swept: dict) -> None:
     other = Sweep({"screen.px_per_deg": (2.0, 5.0)}, (0,), tiny_base(swept["out"]))
-    with pytest.raises(DemoSettingsError, match="another grid"):
+    with pytest.raises(DemoSettingsError, match="holds a sweep with other settings"):
         run_sweep(other, say=lambda s: None)
 
 
