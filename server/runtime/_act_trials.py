@@ -215,7 +215,9 @@ class Trials(Activity):
         source = getattr(s.frontend, "source", None)
         state = getattr(getattr(source, "state", None), "value", None)
         if state == "lost":
-            if not (self.paused or self.waiting or self.done):
+            # Only once the task is on the page: before that no trial starts anyway (the
+            # page between a questionnaire and the task sends nothing for a moment).
+            if self.shown and not (self.paused or self.waiting or self.done):
                 self._abort_trial(t_s, s, "source_lost")  # nothing when none runs
                 self.pause(t_s, s, reason="source_lost")
                 self._paused_by_source = True
