@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import itertools
 import logging
 import time
 from collections.abc import Callable
@@ -64,6 +65,12 @@ CLOSE_TRY_LATER = 1013
 CLOSE_PING_TIMEOUT = 4000
 CLOSE_CREDENTIAL_GONE = 4001  # session expired / logged out, or link no longer valid
 _ERROR_INTERVAL_S = 1.0  # repeated engine refusals of virtual_emg: one error per second
+# The source drops a virtual_emg message whose ``seq`` is not above the last one it
+# took; a reloaded page counts from 0 again, so its input was dropped until it caught
+# up with the old page's count (minutes of mouse input lost, a lost source never
+# reconnected). Each connection's messages are therefore renumbered from this one
+# increasing count; the page's own ``seq`` still drops its stale messages.
+_VEMG_SEQ = itertools.count(1)
 
 
 class _Conn:
@@ -87,6 +94,7 @@ class _Conn:
         self.last_pong = time.monotonic()
         self.errors_sent = 0
         self._last_vemg_error = -1e9
+        self._last_page_seq = -1  # the page's own count (per connection)
 
     def error(self, exc: InboundError) -> None:
         self.errors_sent += 1
@@ -155,6 +163,10 @@ class _Conn:
 
     def virtual_emg(self, msg: VirtualEmgInput) -> None:
         assert self.session_id is not None
+        if msg.seq <= self._last_page_seq:
+            return  # stale on this connection
+        self._last_page_seq = msg.seq
+        msg = msg.model_copy(update={"seq": next(_VEMG_SEQ)})
         try:
             self.svc.engine.virtual_input(self.session_id, msg)
         except ValueError as exc:

@@ -228,3 +228,19 @@ def test_the_participant_page_reports_its_screen(env: Env) -> None:
         "participant",
         0.7,
     )
+
+
+def test_a_reloaded_pages_mouse_input_is_taken_though_it_counts_from_zero(env: Env) -> None:
+    """The source drops a message whose seq is not above the last it took; a reloaded
+    page (a new socket) counts from 0 again, and its input must reach the source."""
+    env.engine.open("S1")
+    p = env.participant_link()
+    for _page in range(2):  # the page, then the same page reloaded
+        with env.client.websocket_connect(f"/ws/participant/{p.token}", headers=ORIGIN) as ws:
+            ws.receive_json()
+            for i in (0, 1, 2, 1):  # the last one is stale on this connection
+                ws.send_json({"type": "virtual_emg", "wrist": 0, "cocontraction": 0, "seq": i})
+            ws.send_json({"type": "ping", "id": "end"})
+            _until(ws, lambda m: m["type"] == "pong")
+    seqs = [m.seq for _, m in env.engine.virtual]
+    assert len(seqs) == 6 and seqs == sorted(set(seqs))  # increasing across both sockets
