@@ -49,6 +49,8 @@ from server.runtime._intent import IntentControllerLike
 from server.runtime._pause_clock import PauseClock
 from server.runtime._segment_record import (
     describe_block,
+    publish_trial_end,
+    publish_trial_start,
     record_segment_end,
     record_segment_start,
     store_block_progress,
@@ -256,17 +258,7 @@ class Trials(Activity):
             "target_width_rad": self._width_rad,
         }
         store_trial_start(s, self.step, self.trial_index, t, payload)
-        for ev in events:  # TrialStart: stored above as storage's trial_start event
-            rec = ev.to_record()
-            rec.pop("kind"), rec.pop("t_s")
-            s.emit(
-                "trial_start",
-                t,
-                {**rec, **payload, "trials_in_block": self.step.block_trials},
-                block_index=self.step.block_index,
-                trial_index=self.trial_index,
-                store=False,
-            )
+        publish_trial_start(s, self.step, self.trial_index, t, events, payload)
 
     def _events(self, events: Sequence[TaskEvent], t: float, s: LiveSession) -> None:
         for ev in events:
@@ -298,24 +290,7 @@ class Trials(Activity):
             **measures,
         }
         self.results.append(result)
-        so_far = s.trial_finished(
-            self.step.block_index,
-            self.trial_index,
-            outcome,
-            rec.get("elapsed_s"),
-            rec.get("near_misses"),
-            title=f"Block {self.step.block_index + 1} · {self.step.block_name}",
-            n_trials=self.step.block_trials,
-        )
-        result["block_so_far"] = so_far
-        s.emit(
-            "trial_end",
-            t,
-            {**result, "trials_in_block": self.step.block_trials},
-            block_index=self.step.block_index,
-            trial_index=self.trial_index,
-            store=False,  # the trials row and its trial_end event are the record
-        )
+        publish_trial_end(s, self.step, self.trial_index, t, result)
         self.pos += 1
 
     def _store_trial(

@@ -1,5 +1,7 @@
 """What a segment of reaching trials leaves in the record: the block's progress, its
-start and end events, each trial's start and its row with outcome and measures.
+start and end events, each trial's start and its row with outcome and measures, and
+the live trial_start / trial_end messages (published, not stored: the trials row and
+storage's trial events are the record).
 
 A storage failure does not stop the block: it is a ``storage`` fault (the clinician
 sees it) and the trial goes on; what was stored before stays.
@@ -12,10 +14,12 @@ from typing import Any
 
 from server.runtime._session import LiveSession
 from server.storage import BlockProgress, Trial
-from server.task import TrialsStep
+from server.task import TaskEvent, TrialsStep
 
 __all__ = [
     "describe_block",
+    "publish_trial_end",
+    "publish_trial_start",
     "record_segment_end",
     "record_segment_start",
     "store_block_progress",
@@ -145,3 +149,50 @@ def store_trial_end(
         )
     except Exception as exc:
         session.faults.record("storage", end_t_s, f"trial end not stored: {exc}")
+
+
+def publish_trial_start(
+    session: LiveSession,
+    step: TrialsStep,
+    trial_index: int,
+    t_s: float,
+    events: Sequence[TaskEvent],
+    payload: dict[str, Any],
+) -> None:
+    """Publish the task's TrialStart ``events`` with the trial's ``payload`` (already
+    stored by ``store_trial_start`` as storage's trial_start event)."""
+    for ev in events:
+        rec = ev.to_record()
+        rec.pop("kind"), rec.pop("t_s")
+        session.emit(
+            "trial_start",
+            t_s,
+            {**rec, **payload, "trials_in_block": step.block_trials},
+            block_index=step.block_index,
+            trial_index=trial_index,
+            store=False,
+        )
+
+
+def publish_trial_end(
+    session: LiveSession, step: TrialsStep, trial_index: int, t_s: float, result: dict[str, Any]
+) -> None:
+    """Count the finished trial in the block's results so far and publish ``result``
+    (outcome, target, measures) with them as ``block_so_far``; adds that key to ``result``."""
+    result["block_so_far"] = session.trial_finished(
+        step.block_index,
+        trial_index,
+        result["outcome"],
+        result.get("elapsed_s"),
+        result.get("near_misses"),
+        title=f"Block {step.block_index + 1} · {step.block_name}",
+        n_trials=step.block_trials,
+    )
+    session.emit(
+        "trial_end",
+        t_s,
+        {**result, "trials_in_block": step.block_trials},
+        block_index=step.block_index,
+        trial_index=trial_index,
+        store=False,  # the trials row and its trial_end event are the record
+    )
