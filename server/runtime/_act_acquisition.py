@@ -136,7 +136,7 @@ class Acquisition(Activity):
         if times.shape[0]:
             self._cue = (float(fe[-1]), float(urd[-1]))
 
-    def pause(self, t_s: float, session: LiveSession) -> None:
+    def pause(self, t_s: float, session: LiveSession, reason: str = "clinician") -> None:
         self._call(self.task.pause, t_s, session)
         self.paused = True
 

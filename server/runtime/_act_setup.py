@@ -200,12 +200,12 @@ class Calibration(Activity):
         session.emit("calibration_done", t_s, {"normalizer": n, "result": result})
         self.done, self.outcome = True, "completed"
 
-    def pause(self, t_s: float, session: LiveSession) -> None:
+    def pause(self, t_s: float, session: LiveSession, reason: str = "clinician") -> None:
         if self.contracting:
             self._rows[self.index] = []  # restart the interrupted contraction
             session.emit("contraction_aborted", t_s, {"contraction": self.contractions[self.index]})
         self.paused, self.contracting = True, False
-        session.emit("paused", t_s, {"phase": self.phase})
+        session.emit("paused", t_s, {"phase": self.phase, "reason": reason})
 
     def resume(self, t_s: float, session: LiveSession) -> None:
         if not self.paused:

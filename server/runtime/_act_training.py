@@ -222,5 +222,5 @@ class Training(Activity):
         session.emit("training_aborted", t_s, {"method": self.method})
         session.set_progress("training", {"method": self.method, "state": "aborted"})
 
-    def pause(self, t_s: float, session: LiveSession) -> None:
+    def pause(self, t_s: float, session: LiveSession, reason: str = "clinician") -> None:
         raise CommandRefusedError("training cannot be paused; abort it instead")

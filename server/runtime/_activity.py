@@ -71,7 +71,9 @@ class Activity:
     def on_tick(self, ctx: TickContext) -> None:
         """Advance by one tick."""
 
-    def pause(self, t_s: float, session: LiveSession) -> None:
+    def pause(self, t_s: float, session: LiveSession, reason: str = "clinician") -> None:
+        """Pause; ``reason``: "clinician" (the command), "source_lost" or
+        "answers_not_stored" (the engine's own pauses)."""
         raise CommandRefusedError(f"cannot pause during {self.phase}")
 
     def resume(self, t_s: float, session: LiveSession) -> None:

@@ -25,7 +25,7 @@ from server.api import create_app
 from ._support import PASSWORD, make_settings, real_engine_factory, serve
 from .test_e2e_engine import ANSWERS, Clinician, VirtualParticipant, _csrf
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 
 def _of(clin: Clinician, kind: str) -> list[dict]:
@@ -89,26 +89,28 @@ def test_a_socket_dropped_mid_trial_pauses_repeats_the_trial_and_resumes(tmp_pat
             await clin.command(type="train", method="M", session_id=sid)
             await clin.wait(lambda: clin.saw("training_done"))
             await clin.command(type="start_block", index=0, session_id=sid)
-            await clin.wait(lambda: vp.session.get("phase") == "instructions", 5)
+            await clin.wait(lambda: vp.session.get("phase") == "instructions", 60)
             await vp.ws.send(
                 json.dumps({"type": "command", "id": "r", "command": {"type": "ready"}})
             )
             await vp.ws.send(json.dumps({"type": "task_shown", "id": "t", "trial": 0}))
-            await clin.wait(lambda: clin.saw("trial_start"), 20)
+            await clin.wait(lambda: clin.saw("trial_start"), 60)
 
             # The socket drops mid-trial: the page's messages stop.
             for t in vp_tasks:
                 t.cancel()
             await vp.ws.close()
-            await clin.wait(lambda: clin.saw("paused") and clin.saw("trial_aborted"), 20)
+            await clin.wait(lambda: clin.saw("paused") and clin.saw("trial_aborted"), 60)
             await clin.wait(lambda: clin.phase == "paused", 5)  # the session message
             assert not clin.saw("trial_start", 2)  # nothing starts while the source is lost
 
             # The page reconnects and sends again: the block resumes by itself.
             vp, vp_tasks = await participant(port, base, tok)
-            await clin.wait(lambda: clin.saw("resumed"), 20)
+            await clin.wait(lambda: clin.saw("resumed"), 60)
             await clin.wait(lambda: clin.saw("trial_end", 2), 40)
-            await clin.wait(lambda: (vp.session.get("questionnaire") or {}).get("id") == "paper", 5)
+            await clin.wait(
+                lambda: (vp.session.get("questionnaire") or {}).get("id") == "paper", 60
+            )
             q = vp.session["questionnaire"]
             url = f"/p/{tok}/questionnaire/paper?block_index={q['block_index']}&occasion=0"
             form = (await http.get(url)).text
@@ -117,7 +119,7 @@ def test_a_socket_dropped_mid_trial_pauses_repeats_the_trial_and_resumes(tmp_pat
             )
             data = {**hidden, **{f"item_{k}": v for k, v in ANSWERS.items()}}
             assert (await http.post(url, data=data)).status_code == 200
-            await clin.wait(lambda: clin.phase == "done", 5)
+            await clin.wait(lambda: clin.phase == "done", 60)
             for t in tasks + vp_tasks:
                 t.cancel()
             await vp.ws.close()

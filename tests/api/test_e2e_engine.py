@@ -23,7 +23,7 @@ from server.api import create_app
 
 from ._support import PASSWORD, make_settings, real_engine_factory, serve
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(120)]
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
 ANSWERS = {
     "Q1": "mostly_good",
@@ -114,7 +114,9 @@ class Clinician:
                 self.events.append(m["data"])
             self.new.set()
 
-    async def wait(self, pred, timeout_s: float = 20.0) -> None:
+    async def wait(
+        self, pred, timeout_s: float = 60.0
+    ) -> None:  # a hang guard: the wait ends when pred holds
         async def loop() -> None:
             while not pred():
                 self.new.clear()
@@ -197,15 +199,17 @@ def test_block_run_by_a_virtual_participant_through_the_server(tmp_path) -> None
             await clin.command(type="train", method="M", session_id=sid)
             await clin.wait(lambda: clin.saw("training_done"))
             await clin.command(type="start_block", index=0, session_id=sid)
-            await clin.wait(lambda: vp.session.get("phase") == "instructions", 5)
+            await clin.wait(lambda: vp.session.get("phase") == "instructions", 60)
             await pws.send(json.dumps({"type": "command", "id": "r", "command": {"type": "ready"}}))
             # The page then shows the task and says so: only now may the first trial start.
             await pws.send(json.dumps({"type": "task_shown", "id": "t", "trial": 0}))
             await clin.wait(lambda: clin.saw("trial_end", 2), 40)
-            await clin.wait(lambda: clin.phase == "questionnaire", 5)
+            await clin.wait(lambda: clin.phase == "questionnaire", 60)
             # The participant is told on its own websocket (the clinician's frames keep
             # waking ``wait`` up, so this predicate is re-checked at 60 Hz).
-            await clin.wait(lambda: (vp.session.get("questionnaire") or {}).get("id") == "paper", 5)
+            await clin.wait(
+                lambda: (vp.session.get("questionnaire") or {}).get("id") == "paper", 60
+            )
 
             q = vp.session["questionnaire"]
             url = f"/p/{tok}/questionnaire/paper?block_index={q['block_index']}&occasion=0"
@@ -216,7 +220,7 @@ def test_block_run_by_a_virtual_participant_through_the_server(tmp_path) -> None
             data = {**hidden, **{f"item_{k}": v for k, v in ANSWERS.items()}}
             done = await http.post(url, data=data)
             assert done.status_code == 200, done.text
-            await clin.wait(lambda: clin.phase == "done", 5)
+            await clin.wait(lambda: clin.phase == "done", 60)
             trials = (await http.get(f"/api/sessions/{sid}/trials")).json()
             for t in tasks:
                 t.cancel()

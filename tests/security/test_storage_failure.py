@@ -103,9 +103,10 @@ def test_a_write_that_never_confirms_is_bounded(tmp_path: Path) -> None:
 def test_a_running_block_is_paused() -> None:
     class Act:
         paused = False
+        reason = ""
 
-        def pause(self, t_s: float, session: Any) -> None:
-            self.paused = True
+        def pause(self, t_s: float, session: Any, reason: str = "clinician") -> None:
+            self.paused, self.reason = True, reason
 
     class Runner:
         activity = Act()
@@ -120,6 +121,32 @@ def test_a_running_block_is_paused() -> None:
     runner = Runner()
     tell_and_hold(runner, Faults(), 1.5, AnswersNotStoredError("answers: storage failed"))
     assert runner.activity.paused and told[0][0] == "storage" and told[0][1] == 1.5
+    assert runner.activity.reason == "answers_not_stored"
+
+
+def test_a_running_calibration_is_paused_with_the_reason() -> None:
+    """The real calibration activity, not a double: every pausable activity takes the
+    engine's reason (a signature without it made the pause fail silently)."""
+    from server.runtime._act_setup import Calibration
+
+    emitted: list[tuple] = []
+
+    class Session:
+        def emit(self, kind: str, t_s: float, payload: Any = None, **kw: Any) -> None:
+            emitted.append((kind, t_s, payload))
+
+    class Runner:
+        activity = Calibration(0, ("co_contraction",), 1.0, 0.5)
+        session = Session()
+
+    class Faults:
+        def record(self, *args: Any) -> None:
+            pass
+
+    runner = Runner()
+    tell_and_hold(runner, Faults(), 2.0, AnswersNotStoredError("answers: storage failed"))
+    assert runner.activity.paused
+    assert ("paused", 2.0, {"phase": "calibration", "reason": "answers_not_stored"}) in emitted
 
 
 def _failing_store(env: Env) -> None:
