@@ -17,7 +17,6 @@ writer stopped) or does not confirm in time:
 
 from __future__ import annotations
 
-import contextlib
 import sqlite3
 import threading
 from collections.abc import Callable, Sequence
@@ -25,7 +24,7 @@ from concurrent.futures import Future
 from concurrent.futures import TimeoutError as FutureTimeout
 from typing import TYPE_CHECKING, Any
 
-from server.runtime._activity import QuestionnaireClosedError
+from server.runtime._activity import CommandRefusedError, QuestionnaireClosedError
 from server.storage import Answer, DataRoot, DuplicateAnswerError, StorageWriterError
 
 if TYPE_CHECKING:
@@ -111,9 +110,14 @@ def tell_and_hold(runner: Any, faults: Any, t_s: float, exc: AnswersNotStoredErr
     )
     act = getattr(runner, "activity", None) if runner is not None else None
     if act is not None and not act.paused:
-        # A questionnaire cannot pause: it stays open, and the protocol waits for it.
-        with contextlib.suppress(Exception):
+        # What cannot pause refuses (training; a questionnaire stays open and the protocol
+        # waits for it). Anything else is a fault the clinician sees, not hidden here.
+        try:
             act.pause(t_s, runner.session, reason="answers_not_stored")
+        except CommandRefusedError:
+            pass
+        except Exception as pause_exc:
+            faults.record("activity", t_s, f"pause after the storage failure: {pause_exc!r}")
 
 
 def store_submission(
