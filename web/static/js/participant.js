@@ -17,14 +17,15 @@
 // "block" (not the instructions), visible, the page sends the command
 // {type: "task_shown", trial_index: n} once per trial index n (again after a reconnect).
 //
-// Mouse control (the keyboard/mouse source) is a setting of this tab (sessionStorage):
-// it survives every page transition (task -> questionnaire -> task) and reloads.
+// Mouse control (the keyboard/mouse source, virtual_emg.js) is a setting of this tab
+// (sessionStorage): it survives every page transition (task -> questionnaire -> task).
 //
 // For tests and diagnostics the canvas carries data attributes updated every drawn frame:
 // data-frames, data-phase, data-cursor-x, data-target-x, data-cue-x (CSS px, "" if hidden),
 // and after every fit: data-scale, data-px-per-deg-used, data-axis-x0, data-axis-x1,
 // data-targets-visible; data-task-shown is the last trial index acknowledged.
 
+import { VirtualEmg } from "./virtual_emg.js";
 import { LiveSocket } from "./ws.js";
 
 const canvas = /** @type {HTMLCanvasElement} */ (document.getElementById("task"));
@@ -395,68 +396,12 @@ requestAnimationFrame(draw);
 
 // ---------------------------------------------------------------- virtual EMG (mouse/keyboard)
 
-class VirtualEmg {
-  constructor() {
-    this.on = false;
-    this.wrist = 0;
-    this.cc = 0;
-    this.space = false;
-    this.seq = 0;
-    this.timer = null;
-    this.ccMeter = document.getElementById("vemg-cc");
-  }
-  start() {
-    if (this.on) return;
-    this.on = true;
-    document.getElementById("vemg-help").hidden = false;
-    this.timer = setInterval(() => this.tick(), 20); // 50 Hz
-  }
-  stop() {
-    this.on = false;
-    document.getElementById("vemg-help").hidden = true;
-    clearInterval(this.timer);
-  }
-  tick() {
-    // Held Space ramps co-contraction up, release ramps it down (about 0.3 s each way).
-    if (this.space) this.cc = Math.min(1, this.cc + 0.07);
-    else if (this.wheelHold <= 0) this.cc = Math.max(0, this.cc - 0.07);
-    if (this.wheelHold > 0) this.wheelHold -= 1;
-    this.ccMeter.style.width = `${this.cc * 100}%`;
-    live.send({ type: "virtual_emg", wrist: this.wrist, cocontraction: +this.cc.toFixed(3), seq: this.seq++ });
-  }
-}
-const vemg = new VirtualEmg();
-vemg.wheelHold = 0;
-
+const vemg = new VirtualEmg({ token, send: (msg) => live.send(msg), spanPx: () => G.limitDeg * G.ppd });
 const toggle = /** @type {HTMLInputElement} */ (document.getElementById("vemg-toggle"));
-const VEMG_KEY = `impedance-lab.mouse-control.${token}`;
-toggle.addEventListener("change", () => {
-  // A setting of this tab: the questionnaire page and the next task page read it back.
-  sessionStorage.setItem(VEMG_KEY, toggle.checked ? "1" : "0");
-  if (toggle.checked) vemg.start();
-  else vemg.stop();
-});
-window.addEventListener("mousemove", (ev) => {
-  const span = G.limitDeg * G.ppd;
-  vemg.wrist = Math.max(-1, Math.min(1, (ev.clientX - window.innerWidth / 2) / span));
-});
-window.addEventListener("wheel", (ev) => {
-  if (!vemg.on) return;
-  vemg.cc = Math.max(0, Math.min(1, vemg.cc - Math.sign(ev.deltaY) * 0.1));
-  vemg.wheelHold = 50; // keep a wheel-set level for 1 s before it relaxes
-}, { passive: true });
+vemg.attach(toggle);
 window.addEventListener("keydown", (ev) => {
-  if (ev.code === "Space" && vemg.on) {
-    vemg.space = true;
-    ev.preventDefault();
-  } else if (vemg.on && (ev.key === "ArrowLeft" || ev.key === "ArrowRight")) {
-    vemg.wrist = Math.max(-1, Math.min(1, vemg.wrist + (ev.key === "ArrowRight" ? 0.05 : -0.05)));
-  } else if (ev.key === "Enter" && !readyBtn.hidden) {
-    readyBtn.click();
-  }
-});
-window.addEventListener("keyup", (ev) => {
-  if (ev.code === "Space") vemg.space = false;
+  // Space and the arrows belong to mouse control (virtual_emg.js) while it is on.
+  if (ev.key === "Enter" && !readyBtn.hidden) readyBtn.click();
 });
 // Full screen on the first gesture (browsers allow it only then).
 window.addEventListener("pointerdown", () => {
@@ -496,8 +441,5 @@ const live = new LiveSocket(`/ws/participant/${token}`, {
   },
 });
 resize();
-if (sessionStorage.getItem(VEMG_KEY) === "1") {
-  toggle.checked = true;
-  vemg.start();
-}
+vemg.restore(toggle);
 live.connect();
