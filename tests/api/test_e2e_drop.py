@@ -23,7 +23,7 @@ import websockets
 from server.api import create_app
 
 from ._support import PASSWORD, make_settings, real_engine_factory, serve
-from .test_e2e_engine import ANSWERS, Clinician, VirtualParticipant, _csrf
+from .test_e2e_engine import ANSWERS, Clinician, VirtualParticipant, open_keyboard_session
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
 
@@ -47,35 +47,7 @@ def test_a_socket_dropped_mid_trial_pauses_repeats_the_trial_and_resumes(tmp_pat
     async def main(port: int) -> tuple[str, Clinician]:
         base = f"http://127.0.0.1:{port}"
         async with httpx.AsyncClient(base_url=base) as http:
-            page = await http.get("/login")
-            await http.post(
-                "/login",
-                data={"username": "admin", "password": PASSWORD, "csrf_token": _csrf(page.text)},
-            )
-            csrf = (await http.get("/api/me")).json()["csrf_token"]
-            cookie = f"il_session={http.cookies['il_session']}"
-            cws = await websockets.connect(
-                f"ws://127.0.0.1:{port}/ws/clinician",
-                origin=base,
-                additional_headers={"Cookie": cookie},
-            )
-            clin = Clinician(cws)
-            tasks = [asyncio.create_task(clin.read_loop())]
-            res = await clin.command(
-                type="create_session", participant_code="P01", protocol="e2e.toml"
-            )
-            sid = res["data"]["session_id"]
-            await clin.command(type="select_source", kind="keyboard", session_id=sid)
-            link = (
-                await http.post(
-                    "/api/links",
-                    json={"role": "participant", "session_id": sid},
-                    headers={"X-CSRF-Token": csrf},
-                )
-            ).json()
-            tok = link["token"]
-            confirm = await http.get(f"/p/{tok}")
-            await http.post(f"/p/{tok}/start", data={"csrf_token": _csrf(confirm.text)})
+            clin, tasks, sid, tok = await open_keyboard_session(http, port, base)
             vp, vp_tasks = await participant(port, base, tok)
 
             await clin.command(type="signal_check", session_id=sid)
@@ -123,7 +95,7 @@ def test_a_socket_dropped_mid_trial_pauses_repeats_the_trial_and_resumes(tmp_pat
             for t in tasks + vp_tasks:
                 t.cancel()
             await vp.ws.close()
-            await cws.close()
+            await clin.ws.close()
             return sid, clin
 
     with serve(app) as port:

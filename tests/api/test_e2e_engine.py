@@ -143,6 +143,40 @@ def _csrf(html: str) -> str:
     return m.group(1)
 
 
+async def open_keyboard_session(
+    http: httpx.AsyncClient, port: int, base: str
+) -> tuple[Clinician, list[asyncio.Task], str, str]:
+    """Log in as admin, open the clinician's websocket, create a session of e2e.toml on
+    the keyboard/mouse source and confirm its participant link. Returns the clinician,
+    its reader task, the session id and the participant token."""
+    page = await http.get("/login")
+    await http.post(
+        "/login",
+        data={"username": "admin", "password": PASSWORD, "csrf_token": _csrf(page.text)},
+    )
+    csrf = (await http.get("/api/me")).json()["csrf_token"]
+    cookie = f"il_session={http.cookies['il_session']}"
+    cws = await websockets.connect(
+        f"ws://127.0.0.1:{port}/ws/clinician", origin=base, additional_headers={"Cookie": cookie}
+    )
+    clin = Clinician(cws)
+    tasks = [asyncio.create_task(clin.read_loop())]
+    res = await clin.command(type="create_session", participant_code="P01", protocol="e2e.toml")
+    sid = res["data"]["session_id"]
+    await clin.command(type="select_source", kind="keyboard", session_id=sid)
+    link = (
+        await http.post(
+            "/api/links",
+            json={"role": "participant", "session_id": sid},
+            headers={"X-CSRF-Token": csrf},
+        )
+    ).json()
+    tok = link["token"]
+    confirm = await http.get(f"/p/{tok}")
+    await http.post(f"/p/{tok}/start", data={"csrf_token": _csrf(confirm.text)})
+    return clin, tasks, sid, tok
+
+
 def test_block_run_by_a_virtual_participant_through_the_server(tmp_path) -> None:
     app = create_app(
         make_settings(tmp_path, allowed_hosts=("127.0.0.1",)), engine_factory=real_engine_factory
@@ -153,35 +187,7 @@ def test_block_run_by_a_virtual_participant_through_the_server(tmp_path) -> None
     async def main(port: int) -> tuple[str, list[dict]]:
         base = f"http://127.0.0.1:{port}"
         async with httpx.AsyncClient(base_url=base) as http:
-            page = await http.get("/login")
-            await http.post(
-                "/login",
-                data={"username": "admin", "password": PASSWORD, "csrf_token": _csrf(page.text)},
-            )
-            csrf = (await http.get("/api/me")).json()["csrf_token"]
-            cookie = f"il_session={http.cookies['il_session']}"
-            cws = await websockets.connect(
-                f"ws://127.0.0.1:{port}/ws/clinician",
-                origin=base,
-                additional_headers={"Cookie": cookie},
-            )
-            clin = Clinician(cws)
-            tasks = [asyncio.create_task(clin.read_loop())]
-            res = await clin.command(
-                type="create_session", participant_code="P01", protocol="e2e.toml"
-            )
-            sid = res["data"]["session_id"]
-            await clin.command(type="select_source", kind="keyboard", session_id=sid)
-            link = (
-                await http.post(
-                    "/api/links",
-                    json={"role": "participant", "session_id": sid},
-                    headers={"X-CSRF-Token": csrf},
-                )
-            ).json()
-            tok = link["token"]
-            confirm = await http.get(f"/p/{tok}")
-            await http.post(f"/p/{tok}/start", data={"csrf_token": _csrf(confirm.text)})
+            clin, tasks, sid, tok = await open_keyboard_session(http, port, base)
             pws = await websockets.connect(
                 f"ws://127.0.0.1:{port}/ws/participant/{tok}", origin=base
             )
@@ -225,7 +231,7 @@ def test_block_run_by_a_virtual_participant_through_the_server(tmp_path) -> None
             for t in tasks:
                 t.cancel()
             await pws.close()
-            await cws.close()
+            await clin.ws.close()
             # What the participant saw never named the method or the block.
             assert all("method" not in e and "block_name" not in e for e in vp.events)
             return sid, trials
