@@ -33,6 +33,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy import signal
 
+from ._synth_kernel import add_noise_and_quantize, carrier_products, squared_drives
+
 CARRIER_MAX_FRACTION = 0.45  # upper carrier edge at most 0.45 fs (0.9 Nyquist)
 INT8_RAILS = (-128.0, 127.0)
 
@@ -112,16 +114,37 @@ def expected_rms(drives: np.ndarray, config: SyntheticEmgConfig) -> np.ndarray:
     d = np.atleast_2d(np.asarray(drives, dtype=np.float64))
     m2 = crosstalk_matrix(config) ** 2
     var = config.gain**2 * (1 + config.signal_noise**2) * (d * d) @ m2.T
-    return np.sqrt(var + config.noise_floor**2)
+    rms: np.ndarray = np.sqrt(var + config.noise_floor**2)
+    return rms
+
+
+@dataclass(frozen=True, slots=True)
+class SynthPlan:
+    """What a chunk needs from its config, computed once per stream: the ``config``
+    it was made from, ``mix_t`` = M.T (n_sources, n_channels) and ``mix2_t`` = (M * M).T
+    (as transposed views of C-ordered arrays, the layouts the per-chunk version
+    passed to matmul)."""
+
+    config: SyntheticEmgConfig
+    mix_t: np.ndarray
+    mix2_t: np.ndarray
+
+
+def synth_plan(config: SyntheticEmgConfig) -> SynthPlan:
+    """The per-config constants of ``synthesize_emg_stream``."""
+    mix = crosstalk_matrix(config)
+    return SynthPlan(config=config, mix_t=mix.T, mix2_t=(mix * mix).T)
 
 
 @dataclass(frozen=True, slots=True)
 class SynthState:
-    """Carrier filter state ``zi`` (n_sections, 2, n_sources) and its ``sos``/``scale``."""
+    """Carrier filter state ``zi`` (n_sections, 2, n_sources) and its ``sos``/``scale``;
+    ``plan`` the config's constants (rebuilt when a chunk comes with another config)."""
 
     sos: np.ndarray
     scale: float
     zi: np.ndarray
+    plan: SynthPlan | None = None
 
 
 def _carrier_filter(config: SyntheticEmgConfig) -> tuple[np.ndarray, float]:
@@ -142,16 +165,31 @@ def initial_synth_state(config: SyntheticEmgConfig, rng: np.random.Generator) ->
     n_warm = max(256, int(config.fs_hz))
     zi0 = np.zeros((sos.shape[0], 2, config.n_sources))
     _, zi = signal.sosfilt(sos, rng.standard_normal((n_warm, config.n_sources)), axis=0, zi=zi0)
-    return SynthState(sos=sos, scale=scale, zi=zi)
+    # C order: the kernels' own layout, so one compiled variant serves every chunk
+    state = SynthState(sos=sos, scale=scale, zi=np.ascontiguousarray(zi), plan=synth_plan(config))
+    _warm_kernels(state, config)
+    return state
 
 
-def _check_drives(drives: np.ndarray, config: SyntheticEmgConfig) -> np.ndarray:
+def _warm_kernels(state: SynthState, config: SyntheticEmgConfig) -> None:
+    """Compile (or load from numba's cache) the kernels for C-ordered chunks now, at a
+    source's start, not inside its first live read. Touches no state."""
+    ns, nc = config.n_sources, config.n_channels
+    d, z = np.zeros((0, ns)), np.zeros((0, ns + 2 * nc))
+    carrier_products(d, z, state.sos, state.zi, state.scale, config.gain)
+    x = np.zeros((0, nc))
+    add_noise_and_quantize(x, x, z, ns, 1.0, 0.0, 0.0, config.quantize_int8, *INT8_RAILS)
+    squared_drives(d)
+
+
+def _checked_drives(
+    drives: np.ndarray, config: SyntheticEmgConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(d, d * d)``, both (n, n_sources) float64, or ValueError naming the problem."""
     d = np.asarray(drives, dtype=np.float64)
     if d.ndim != 2 or d.shape[1] != config.n_sources:
         raise ValueError(f"drives: expected shape (n, {config.n_sources}), got {d.shape}")
-    if not np.isfinite(d).all() or (d < 0).any() or (d > 1).any():
-        raise ValueError("drives: values must be finite and in [0, 1]")
-    return d
+    return d, squared_drives(d)
 
 
 def synthesize_emg_stream(
@@ -162,24 +200,38 @@ def synthesize_emg_stream(
 ) -> tuple[np.ndarray, SynthState]:
     """One chunk of synthetic EMG: ``drives`` (n, n_sources) in [0, 1] at ``fs_hz``
     -> ``(samples (n, n_channels) [counts], new_state)``. ``state=None`` starts fresh
-    (consuming the warm-up draws from ``rng``)."""
-    d = _check_drives(drives, config)
+    (consuming the warm-up draws from ``rng``).
+
+    Per chunk: one ``rng.standard_normal((n, ns + 2 nc))`` draw (carriers, signal
+    noise, floor), the compiled carrier filter and element-wise steps
+    (``_synth_kernel``) and two numpy matmuls for the mixing."""
+    d, dd = _checked_drives(drives, config)
     if state is None:
         state = initial_synth_state(config, rng)
     n, ns, nc = d.shape[0], config.n_sources, config.n_channels
     if n == 0:
         return np.zeros((0, nc)), state
+    plan = state.plan
+    if plan is None or plan.config is not config:
+        plan = synth_plan(config)
     z = rng.standard_normal((n, ns + 2 * nc))
-    carrier, zi = signal.sosfilt(state.sos, z[:, :ns], axis=0, zi=state.zi)
-    carrier *= state.scale
-    mix = crosstalk_matrix(config)
-    x = (config.gain * d * carrier) @ mix.T
-    envelope = config.gain * np.sqrt((d * d) @ (mix * mix).T)
-    x += config.signal_noise * envelope * z[:, ns : ns + nc]
-    x += config.noise_floor * z[:, ns + nc :]
-    if config.quantize_int8:
-        x = np.clip(np.rint(x), *INT8_RAILS)
-    return x, SynthState(sos=state.sos, scale=state.scale, zi=zi)
+    p, zi = carrier_products(d, z, state.sos, state.zi, state.scale, config.gain)
+    # BLAS keeps its own summation order: the mixing stays a matmul (see _synth_kernel)
+    x = p @ plan.mix_t
+    lo, hi = INT8_RAILS
+    add_noise_and_quantize(
+        x,
+        dd @ plan.mix2_t,
+        z,
+        ns,
+        config.gain,
+        config.signal_noise,
+        config.noise_floor,
+        config.quantize_int8,
+        lo,
+        hi,
+    )
+    return x, SynthState(sos=state.sos, scale=state.scale, zi=zi, plan=plan)
 
 
 def synthesize_emg(
