@@ -8,12 +8,16 @@ Pure numerical core: state goes in and comes out explicitly. Typical live use::
     clean, q = check_quality(chunk.t_s, chunk.samples, q)
     rows, t_s, f = features_stream(clean.samples, f, t_s=clean.t_s)
     u = normalizer.apply(rows)[:, [ext - 1, flex - 1]]  # the protocol's [channels], 1-based
+
+``LivePipeline(q, f).process(t_s, samples)`` is the same chain with its states kept
+between reads (one compiled call per clean chunk; the runtime's front end uses it).
 """
 
 from ._bandpass import NYQUIST_FRACTION, BandpassDesign, design_bandpass
 from ._batch import features_batch
 from ._config import FeatureConfig
 from ._errors import BandClampWarning, FeatureInputError
+from ._live import LivePipeline
 from ._normalize import (
     DEFAULT_FLOOR,
     Normalizer,
@@ -47,6 +51,7 @@ __all__ = [
     "FeatureConfig",
     "FeatureInputError",
     "FeatureState",
+    "LivePipeline",
     "Normalizer",
     "QualityConfig",
     "QualityReport",

@@ -1,4 +1,4 @@
-"""Compiled inner loop of the streaming pipeline (numba).
+"""Compiled inner loops of the streaming pipeline (numba).
 
 scipy's ``sosfilt`` costs ~100 µs of Python overhead per call, which dominates
 live chunks of a few samples; this kernel does the same direct-form-II
@@ -63,3 +63,49 @@ def stream_step(
         e += step_n
     keep = min(window_n - 1, r + n)
     return rows[:k].copy(), ends[:k].copy(), buf[r + n - keep :].copy()
+
+
+@numba.njit(cache=True)
+def clean_stream_step(
+    t: np.ndarray,
+    x: np.ndarray,
+    last_t_s: float,
+    has_last: bool,
+    gap_s: float,
+    check_lo: bool,
+    rail_lo: float,
+    check_hi: bool,
+    rail_hi: float,
+    sos: np.ndarray,
+    zi: np.ndarray,
+    ring: np.ndarray,
+    n_seen: int,
+    window_n: int,
+    step_n: int,
+) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
+    """The live fast path: if the chunk ``t`` (n,) [s], ``x`` (n, c) has nothing for
+    the quality stage to handle (finite times and samples, every step from
+    ``last_t_s`` (when ``has_last``) in (0, ``gap_s``], no sample at a checked
+    rail), run ``stream_step`` on it (``zi`` updated in place) and return
+    ``(True, rows (k, c), times (k,) = t[ends - n_seen], ring)``; otherwise
+    ``(False, ...)`` with nothing touched, for the general path to handle."""
+    n, c = x.shape
+    prev = last_t_s
+    for i in range(n):
+        now = t[i]
+        if not np.isfinite(now):
+            return False, np.empty((0, c)), np.empty(0), ring
+        if (i > 0 or has_last) and not (0.0 < now - prev <= gap_s):
+            return False, np.empty((0, c)), np.empty(0), ring
+        prev = now
+        for ch in range(c):
+            v = x[i, ch]
+            if not np.isfinite(v):
+                return False, np.empty((0, c)), np.empty(0), ring
+            if (check_lo and v <= rail_lo) or (check_hi and v >= rail_hi):
+                return False, np.empty((0, c)), np.empty(0), ring
+    rows, ends, ring_out = stream_step(x, sos, zi, ring, n_seen, window_n, step_n)
+    times = np.empty(ends.shape[0])
+    for k in range(ends.shape[0]):
+        times[k] = t[ends[k] - n_seen]
+    return True, rows, times, ring_out

@@ -32,10 +32,9 @@ import numpy as np
 from server.features import (
     FeatureConfig,
     FeatureState,
+    LivePipeline,
     QualityConfig,
     QualityState,
-    check_quality,
-    features_stream,
 )
 from server.runtime._stats import Histogram
 from server.runtime._watchdog import StallWatchdog
@@ -78,6 +77,11 @@ def _angle_pair(value: Any) -> tuple[float, float] | None:
         value = value()
         if value is None:
             return None
+    # a pair of floats (the virtual participant's every read): what the array path gives
+    if type(value) is tuple and len(value) == 2:
+        fe, urd = value
+        if type(fe) is float and type(urd) is float:
+            return fe, urd
     arr = np.asarray(value, dtype=np.float64)
     if arr.size == 0:
         return None
@@ -106,9 +110,12 @@ class EmgFrontEnd:
         self.n_channels = int(source.n_channels)
         self.fs_hz = float(source.fs_hz)
         self.feature_config = feature_config
-        self.features = FeatureState.initial(feature_config, self.n_channels)
         qc = QualityConfig(fs_hz=self.fs_hz, rail_lo=rails[0], rail_hi=rails[1])
-        self.quality = QualityState.initial(qc, self.n_channels)
+        # quality stage then streaming features, one compiled call per clean read
+        self._pipeline = LivePipeline(
+            QualityState.initial(qc, self.n_channels),
+            FeatureState.initial(feature_config, self.n_channels),
+        )
         self._on_raw = on_raw
         self._on_connection = on_connection
         self.watchdog = StallWatchdog(timeout_s=stall_timeout_s)
@@ -131,6 +138,16 @@ class EmgFrontEnd:
         self.last_error = ""
         self.read_compute = Histogram()
 
+    @property
+    def quality(self) -> QualityState:
+        """The quality stage's state (its ``report``: the running counts)."""
+        return self._pipeline.quality
+
+    @property
+    def features(self) -> FeatureState:
+        """The streaming features' state (``n_seen``: samples filtered so far)."""
+        return self._pipeline.features
+
     # ----- reading (inline on the loop thread, or on the reader thread) ------------------
 
     def _read_once(self, now_s: float) -> _Read:
@@ -146,13 +163,9 @@ class EmgFrontEnd:
                 self._offset_s = now_s - float(t_src[-1])
             t = t_src + self._offset_s
             samples = np.asarray(chunk.samples, dtype=np.float64)
-            clean, self.quality = check_quality(t, samples, self.quality)
-            if clean.samples.shape[0]:
-                rows, times, self.features = features_stream(
-                    clean.samples, self.features, t_s=clean.t_s
-                )
-                if rows.shape[0]:
-                    self.latest_rms = rows[-1]
+            rows, times = self._pipeline.process(t, samples)
+            if rows.shape[0]:
+                self.latest_rms = rows[-1]
             angle = _angle_pair(getattr(chunk, "measured_angle", None))
             if angle is not None:
                 self.measured_angle = angle
