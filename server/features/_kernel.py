@@ -109,3 +109,24 @@ def clean_stream_step(
     for k in range(ends.shape[0]):
         times[k] = t[ends[k] - n_seen]
     return True, rows, times, ring_out
+
+
+@numba.njit(cache=True)
+def normalise_rows(r: np.ndarray, maxima: np.ndarray, floor: float) -> tuple[bool, np.ndarray]:
+    """``(True, clip(r / maxima, floor, 1))`` for rows ``r`` (k, c) and ``maxima`` (c,),
+    as numpy's division and clip compute it (a value below ``floor`` becomes ``floor``,
+    above 1 becomes 1), or ``(False, empty)`` if ``r`` has a non-finite value."""
+    k, c = r.shape
+    out = np.empty((k, c))
+    for i in range(k):
+        for j in range(c):
+            v = r[i, j]
+            if not np.isfinite(v):
+                return False, np.empty((0, c))
+            v = v / maxima[j]
+            if v < floor:
+                v = floor
+            elif v > 1.0:
+                v = 1.0
+            out[i, j] = v
+    return True, out

@@ -13,12 +13,14 @@ at 1.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import lru_cache
 from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ._errors import FeatureInputError
+from ._kernel import normalise_rows
 
 DEFAULT_FLOOR = 0.005
 
@@ -82,9 +84,16 @@ class Normalizer(BaseModel):
             raise FeatureInputError(
                 f"rows: expected {self.n_channels} channels, got shape {r.shape}"
             )
+        maxima = _maxima(self.max_per_channel)
+        if r.ndim in (1, 2) and r.flags.c_contiguous:
+            # the live path (a row or two every 40 ms): one compiled pass, same numbers
+            ok, out = normalise_rows(r.reshape(-1, r.shape[-1]), maxima, self.floor)
+            if not ok:
+                raise FeatureInputError("rows: contain non-finite values")
+            return out.reshape(r.shape)
         if not np.isfinite(r).all():
             raise FeatureInputError("rows: contain non-finite values")
-        return np.clip(r / np.asarray(self.max_per_channel), self.floor, 1.0)
+        return np.clip(r / maxima, self.floor, 1.0)
 
     def select(self, indices: Sequence[int]) -> Normalizer:
         """The normaliser of a channel subset (0-based ``indices``)."""
@@ -105,6 +114,14 @@ class Normalizer(BaseModel):
             return cls.model_validate_json(text)
         except ValidationError as exc:
             raise FeatureInputError(f"normalizer JSON: {exc}") from None
+
+
+@lru_cache(maxsize=256)
+def _maxima(max_per_channel: tuple[float, ...]) -> np.ndarray:
+    """The maxima as a read-only array (c,), converted once per normaliser."""
+    out = np.asarray(max_per_channel, dtype=np.float64)
+    out.flags.writeable = False
+    return out
 
 
 def check_indices(indices: Sequence[int], n_channels: int) -> tuple[int, ...]:

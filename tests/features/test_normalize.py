@@ -68,3 +68,46 @@ def test_channel_selection() -> None:
         select_channels(rows, (1, 1))
     with pytest.raises(FeatureInputError, match="out of range"):
         select_channels(rows, (8,))
+
+
+def _reference_apply(nm: Normalizer, rows: np.ndarray) -> np.ndarray:
+    """``Normalizer.apply`` before its compiled path (commit 1753aa1), kept as the reference."""
+    r = np.asarray(rows, dtype=np.float64)
+    if r.shape[-1] != nm.n_channels:
+        raise FeatureInputError(f"rows: expected {nm.n_channels} channels, got shape {r.shape}")
+    if not np.isfinite(r).all():
+        raise FeatureInputError("rows: contain non-finite values")
+    return np.clip(r / np.asarray(nm.max_per_channel), nm.floor, 1.0)
+
+
+def test_apply_is_bitwise_the_numpy_version() -> None:
+    rng = np.random.default_rng(11)
+    nm = Normalizer(max_per_channel=tuple(rng.uniform(1e-3, 80.0, 8)), floor=0.0123)
+    tiny = Normalizer(max_per_channel=(1e-300, 5e-324), floor=0.5)
+    rows = rng.uniform(-5.0, 120.0, size=(3000, 8)) * rng.choice([1e-6, 1.0, 1e3], (3000, 8))
+    rows[rng.uniform(size=rows.shape) < 0.05] = 0.0
+    rows[rng.uniform(size=rows.shape) < 0.02] = -0.0
+    cases = [
+        (nm, rows),
+        (nm, rows[7]),  # one row (c,)
+        (nm, rows[:0]),  # no row
+        (nm, np.asfortranarray(rows[:50])),
+        (nm, rows[::3, :]),  # strided
+        (nm, rows.astype(np.float32)),
+        (nm, np.rint(rows).astype(np.int64)),
+        (nm, rows[:12].reshape(3, 4, 8)),
+        (tiny, np.array([[1e300, 1.0], [1e-10, 0.0]])),  # overflow to inf: clipped to 1
+    ]
+    for n, r in cases:
+        out = n.apply(r)
+        with np.errstate(over="ignore"):  # numpy warns of the overflow; the kernel does not
+            ref = _reference_apply(n, r)
+        assert out.shape == ref.shape and out.dtype == ref.dtype
+        assert out.tobytes() == ref.tobytes()
+    for bad in (np.nan, np.inf, -np.inf):
+        r = rows[:4].copy()
+        r[2, 5] = bad
+        with pytest.raises(FeatureInputError, match="non-finite"):
+            nm.apply(r)
+        with pytest.raises(FeatureInputError, match="non-finite"):
+            nm.apply(r[2])
