@@ -54,6 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         " target in degrees",
     )
     add_cluster_options(p)
+    add_reuse_option(p)
     p.add_argument("--no-analysis", action="store_true", help="run the sessions only")
     p.set_defaults(func=run)
 
@@ -73,6 +74,16 @@ def add_cluster_options(p: argparse.ArgumentParser) -> None:
         metavar="ADDRESS",
         help="a running Dask scheduler (e.g. tcp://host:8786) instead of the embedded"
         " cluster; its workers must see --out at the same path",
+    )
+
+
+def add_reuse_option(p: argparse.ArgumentParser) -> None:
+    """``--no-training-reuse`` (the demo's and the sweep's)."""
+    p.add_argument(
+        "--no-training-reuse",
+        action="store_true",
+        help="train every session's models even when a training with the same inputs"
+        " (dataset content, [training] settings, code) is stored in this --out already",
     )
 
 
@@ -106,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
             strategy=args.strategy,
             px_per_deg=args.px_per_deg,
             analyze=not args.no_analysis,
+            reuse_training=not args.no_training_reuse,
             **cluster_settings(args),
         )
     except ValidationError as exc:

@@ -8,7 +8,9 @@ budget), ``b_max_iter``, ``px_per_deg``, or any protocol setting by dotted path
 field's scale, ``task.dwell_s``, ...). Unknown keys are refused by name. Writes
 ``sweep.csv``, ``sweep_sr.png`` and ``report.html`` into ``--out`` (see
 ``server.demo`` and docs/analysis.md). The same command on the same ``--out``
-continues a stopped sweep.
+continues a stopped sweep. A session whose training inputs equal a training already
+stored in ``--out/trainings/`` gets that model instead of training again (exact;
+``--no-training-reuse`` trains every session).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .demo import add_cluster_options, cluster_settings, config_error
+from .demo import add_cluster_options, add_reuse_option, cluster_settings, config_error
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -56,6 +58,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="skip each point's HTML analysis report (the figures take most of the analysis)",
     )
     add_cluster_options(p)
+    add_reuse_option(p)
     p.set_defaults(func=run)
 
 
@@ -82,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
             trials_per_block=args.trials_per_block,
             evaluations=args.evaluations,
             strategy=args.strategy,
+            reuse_training=not args.no_training_reuse,
             **cluster_settings(args),
         )
     except ValidationError as exc:

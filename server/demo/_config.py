@@ -63,7 +63,11 @@ class DemoConfig(BaseModel):
     (default: the cores; 1: everything in this process); scheduler: the address of a
     running Dask scheduler to use instead (its workers must see ``out`` at the same
     path); overrides: protocol settings by dotted key path over the study protocol,
-    applied last (``_keys.py``: e.g. ``{"screen.px_per_deg": 2.0}``; the sweep's).
+    applied last (``_keys.py``: e.g. ``{"screen.px_per_deg": 2.0}``; the sweep's);
+    reuse_training: a session whose training inputs equal a training already stored in
+    ``training_store`` (None: ``<out>/demo/trainings``; a sweep's: ``<sweep
+    out>/trainings``) gets that model instead of training again (``_reuse.py``; exact,
+    so neither is part of the identity).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -90,12 +94,23 @@ class DemoConfig(BaseModel):
     overrides: dict[str, Any] = Field(default_factory=dict)
     mi_stride: Annotated[int, Field(ge=1)] = 10
     analyze: bool = True
+    reuse_training: bool = True
+    training_store: Path | None = None
 
     def identity(self) -> dict[str, Any]:
         """The settings that must match when a demo continues in the same ``out``
         (everything that shapes a protocol or a participant, the amputee's included)."""
         d = self.model_dump(
-            mode="json", exclude={"out", "workers", "scheduler", "analyze", "mi_stride"}
+            mode="json",
+            exclude={
+                "out",
+                "workers",
+                "scheduler",
+                "analyze",
+                "mi_stride",
+                "reuse_training",
+                "training_store",
+            },
         )
         d["base_protocol"] = Path(d["base_protocol"]).name
         if not d["overrides"]:

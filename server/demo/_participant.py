@@ -11,7 +11,9 @@ contact distance and start (``ParticipantSpec.source_settings``).
    killed demo left), connect the virtual participant, calibrate (the runtime's
    calibration; the blocks normalise with their model's normaliser, the one the
    training computed), train M and B (``train`` commands: the runtime's Training
-   activity with ``server.training.SessionTrainer``; models stored in the session);
+   activity with ``server.training.SessionTrainer``; models stored in the session;
+   a training whose inputs equal one already in the run's training store is not run
+   again: the session gets the stored model, marked ``reused``, ``_reuse.py``);
 3. run each free-space and force-field block (``start_block``, the participant's
    ``ready``); questionnaires (after a block; the amputee's also within it) are shown
    and left unanswered (the clinician's ``skip_questionnaire``, recorded as
@@ -39,6 +41,7 @@ from server.training import SessionTrainer, load_dataset, training_settings
 from ._config import DemoConfig, ParticipantSpec
 from ._engine import DemoRunError, HeadlessEngine
 from ._protocol import study_blocks
+from ._reuse import ReusingTrainer, TrainingStore
 
 Report = Callable[[dict[str, Any]], None]
 TRAIN_PROGRESS_S = 10.0  # wall seconds between training progress messages
@@ -66,6 +69,11 @@ class DemoPaths:
     def analysis(self) -> Path:
         return self.demo / "analysis"
 
+    @property
+    def trainings(self) -> Path:
+        """The demo's own training store (a sweep's points share the sweep's)."""
+        return self.demo / "trainings"
+
 
 @dataclass
 class ParticipantOutcome:
@@ -79,6 +87,7 @@ class ParticipantOutcome:
     successes: int = 0
     timings_s: dict[str, float] = field(default_factory=dict)
     sim_s: float = 0.0
+    trainings: dict[str, str] = field(default_factory=dict)  # method -> trained / reused
 
 
 class _ReportingTrainer:
@@ -125,6 +134,11 @@ def _finished_session(root: DataRoot, sid: str, protocol: Protocol) -> SessionSt
     return None
 
 
+def _model_sources(store: SessionStore) -> dict[str, str]:
+    """Method -> "reused" (the stored model has a ``reused`` record) or "trained"."""
+    return {m.kind: "reused" if "reused" in m.parameters else "trained" for m in store.models()}
+
+
 def _finished_trials(store: SessionStore) -> tuple[int, int]:
     """(trials finished, successes) of a session, every attempt of every run."""
     outcomes = [t.outcome for t in store.trials()]
@@ -159,7 +173,14 @@ def run_participant(
     if finished is not None:
         n, ok = _finished_trials(finished)
         out = ParticipantOutcome(
-            spec.code, finished.session_id, str(finished.folder), True, n, ok, {"total": 0.0}
+            spec.code,
+            finished.session_id,
+            str(finished.folder),
+            True,
+            n,
+            ok,
+            {"total": 0.0},
+            trainings=_model_sources(finished),
         )
         report({"kind": "session", "code": spec.code, "session_id": out.session_id,
                 "resumed": True, "finished": True})  # fmt: skip
@@ -173,7 +194,15 @@ def run_participant(
     )
     timings["dataset"] = time.perf_counter() - t0
     ms, bs = training_settings(protocol, threads)
-    trainer = SessionTrainer(protocol.training.m.bounds, ms, bs)
+    trainer: Any = _ReportingTrainer(
+        SessionTrainer(protocol.training.m.bounds, ms, bs), spec.code, report
+    )
+    reusing: ReusingTrainer | None = None
+    if cfg.reuse_training:
+        tstore = TrainingStore(cfg.training_store or paths.trainings)
+        trainer = reusing = ReusingTrainer(
+            trainer, tstore, protocol, ms, bs, participant=spec.code, report=report
+        )
     failures: list[str] = []
 
     def on_event(ev: dict[str, Any]) -> None:
@@ -186,7 +215,7 @@ def run_participant(
     he = HeadlessEngine(
         cfg.out,
         paths.protocols,
-        trainer=_ReportingTrainer(trainer, spec.code, report),
+        trainer=trainer,
         dataset=dataset,
         tick_hz=cfg.tick_hz,
         on_event=on_event,
@@ -199,6 +228,8 @@ def run_participant(
             he.cmd(type="create_session", participant_code=spec.code, protocol=spec.protocol_file)
         state = he.state()
         sid = str(state["session_id"])
+        if reusing is not None:
+            reusing.session_folder = cfg.out / sid
         # A continued session (a rerun demo, or a task rerun after its worker died) has
         # trials done already: the progress printer's count and ETA start from them.
         done_before = _finished_trials(root.open_session(sid))[0] if existing else 0
@@ -239,9 +270,10 @@ def run_participant(
     finally:
         he.stop()
     timings["total"] = time.perf_counter() - t0
-    n, ok = _finished_trials(root.open_session(sid))
+    store = root.open_session(sid)
+    n, ok = _finished_trials(store)
     out = ParticipantOutcome(spec.code, sid, str(cfg.out / sid), bool(existing), n, ok,
-                             timings, sim)  # fmt: skip
+                             timings, sim, _model_sources(store))  # fmt: skip
     report({"kind": "participant_done", "code": spec.code, "outcome": out.__dict__})
     return out
 

@@ -11,8 +11,10 @@ are built (so every value is validated) before anything runs.
 Layout under the sweep's ``out``: ``sweep.json`` (the grid and the base settings; a
 sweep continued in the same ``out`` must match), ``points/pNN/seed-S/`` one demo data
 root per point and seed (its sessions, protocols and datasets, as ``demo`` writes
-them), ``points/pNN/analysis/`` the point's analysis over its seeds, and
-``sweep.csv``, ``sweep_sr.png`` and ``report.html`` (``_sweep_report.py``).
+them), ``points/pNN/analysis/`` the point's analysis over its seeds, ``trainings/`` the
+models trained so far by the digest of their inputs (a session whose training inputs
+equal a stored one's gets that model, exactly: ``_reuse.py``), and ``sweep.csv``,
+``sweep_sr.png`` and ``report.html`` (``_sweep_report.py``).
 
 Every participant of every point and seed is one task on the same Dask client
 (``server.cluster``), then each point's sessions are measured on it too. Rerunning
@@ -49,6 +51,7 @@ from ._run import demo_client, participant_task, prepare_demo, tasks_failed
 # The demo's own settings a sweep may vary by name (everything else: protocol keys).
 DEMO_KEYS = ("trials_per_block", "evaluations", "b_max_iter", "px_per_deg")
 SWEEP_FILE = "sweep.json"
+TRAININGS_DIR = "trainings"  # the sweep's training store (``_reuse.py``)
 
 
 def parse_value(text: str) -> Any:
@@ -118,7 +121,14 @@ class Sweep:
             **self.base.overrides,
             **{k: v for k, v in point.values.items() if k not in DEMO_KEYS},
         }
-        update = {"out": self.point_dir(point) / f"seed-{seed}", "seed": seed, "analyze": False}
+        update = {
+            "out": self.point_dir(point) / f"seed-{seed}",
+            "seed": seed,
+            "analyze": False,
+            # every point's sessions share one store: a point that varies nothing the
+            # training reads gets the models of the first point that trained them
+            "training_store": self.base.training_store or self.base.out / TRAININGS_DIR,
+        }
         data = {**self.base.model_dump(), **update, **demo, "overrides": overrides}
         try:
             return DemoConfig.model_validate(data)
@@ -278,6 +288,11 @@ def run_sweep(
                 point_reports,
             )
             results.append(PointResult(point, tuple(mine), study_p, html))
+    sources = [v for o in outcomes.values() for v in o.trainings.values()]
+    say(
+        f"trainings: {sources.count('trained')} trained, {sources.count('reused')} reused"
+        f" from {sweep.base.training_store or sweep.base.out / TRAININGS_DIR}"
+    )
     table, figure, report = write_sweep_outputs(sweep, results)
     wall = time.perf_counter() - t0
     say(f"sweep done in {wall:.0f} s: {table}, {figure}, {report}")
