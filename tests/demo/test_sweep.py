@@ -122,6 +122,40 @@ def test_figure_and_report_are_written(swept: dict) -> None:
     assert "participant 2 of 2 (p02-s0/VA01) done:" in text
 
 
+def test_points_that_vary_no_training_input_share_one_training_per_method(swept: dict) -> None:
+    """The two points differ only in the screen scale, which the training does not read:
+    each method is trained by one session (the other waits for it, or finds it stored)
+    and handed to the other, which stores it as its model, marked with where it came from."""
+    sessions = [p.sessions[0] for p in swept["first"].points]
+    models = {}
+    for o in sessions:
+        store = DataRoot(Path(o.folder).parent).open_session(o.session_id)
+        models[o.session_id] = {m.kind: m for m in store.models()}
+    for method in ("M", "B"):
+        sources = [o.trainings[method] for o in sessions]
+        assert sorted(sources) == ["reused", "trained"]
+        trained, reused = (
+            models[o.session_id][method]
+            for o in sorted(sessions, key=lambda o: o.trainings[method] != "trained")
+        )
+        rec = reused.parameters["reused"]
+        assert reused.info["progress"]["reused"] == rec
+        by = next(o for o in sessions if o.trainings[method] == "trained")
+        assert rec["session_id"] == by.session_id and rec["participant"] == "VA01"
+        assert (swept["out"] / rec["file"]).is_file()
+        # The model itself is the trained one's; only its dataset's folder is this session's.
+        a = {k: v for k, v in trained.parameters.items() if k not in ("wall_time_s", "dataset")}
+        b = {
+            k: v
+            for k, v in reused.parameters.items()
+            if k not in ("wall_time_s", "dataset", "reused")
+        }
+        assert a == b
+        da, db = trained.parameters["dataset"], reused.parameters["dataset"]
+        assert {**da, "path": None} == {**db, "path": None} and da["path"] != db["path"]
+    assert "trainings: 2 trained, 2 reused" in "\n".join(swept["lines"])
+
+
 def test_the_same_sweep_again_reruns_nothing(swept: dict) -> None:
     assert swept["events_after"] == swept["events"]
     assert [o.session_id for p in swept["again"].points for o in p.sessions] == [
