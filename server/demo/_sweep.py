@@ -289,9 +289,10 @@ def run_sweep(
             )
             results.append(PointResult(point, tuple(mine), study_p, html))
     sources = [v for o in outcomes.values() for v in o.trainings.values()]
+    store = sweep.base.training_store or sweep.base.out / TRAININGS_DIR
     say(
         f"trainings: {sources.count('trained')} trained, {sources.count('reused')} reused"
-        f" from {sweep.base.training_store or sweep.base.out / TRAININGS_DIR}"
+        + (f" from {store}" if sweep.base.reuse_training else " (reuse off)")
     )
     table, figure, report = write_sweep_outputs(sweep, results)
     wall = time.perf_counter() - t0
