@@ -199,7 +199,10 @@ def run_participant(
     )
     reusing: ReusingTrainer | None = None
     if cfg.reuse_training:
-        tstore = TrainingStore(cfg.training_store or paths.trainings)
+        if cfg.training_store is None:
+            tstore = TrainingStore(paths.trainings, root=cfg.out)
+        else:  # a sweep's, in its --out
+            tstore = TrainingStore(cfg.training_store)
         trainer = reusing = ReusingTrainer(
             trainer, tstore, protocol, ms, bs, participant=spec.code, report=report
         )

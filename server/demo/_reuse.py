@@ -50,10 +50,13 @@ Report = Callable[[dict[str, Any]], None]
 
 class TrainingStore:
     """A folder of trained models by key digest: ``<digest>.json`` holds ``{"entry":
-    1, "digest", "key", "origin": {...}, "model": {...}}``."""
+    1, "digest", "key", "origin": {...}, "model": {...}}``. ``root``: the run's folder
+    (the sweep's or the demo's ``--out``; default the folder's parent), which the
+    records' paths are relative to."""
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, root: Path | None = None) -> None:
         self.folder = Path(folder)
+        self.root = Path(root) if root is not None else self.folder.parent
 
     def path(self, digest: str) -> Path:
         return self.folder / f"{digest}.json"
@@ -184,7 +187,7 @@ class ReusingTrainer:
         origin = {
             "participant": self.participant,
             "session_id": None if folder is None else folder.name,
-            "session_folder": None if folder is None else _rel(folder, self.store.folder.parent),
+            "session_folder": None if folder is None else _rel(folder, self.store.root),
             "dataset_path": _dataset_path(doc),
         }
         return {"entry": ENTRY_VERSION, "digest": digest, "key": key, "origin": origin,
@@ -198,7 +201,7 @@ class ReusingTrainer:
         digest = str(entry["digest"])
         doc["reused"] = {
             "training": digest,
-            "file": _rel(self.store.path(digest), self.store.folder.parent),
+            "file": _rel(self.store.path(digest), self.store.root),
             "participant": origin.get("participant"),
             "session_id": origin.get("session_id"),
             "session_folder": origin.get("session_folder"),

@@ -252,3 +252,16 @@ def test_the_code_digest_covers_every_package_the_training_imports() -> None:
         training_packages()
     )
     assert "demo" not in training_packages() and "runtime" not in training_packages()
+
+
+def test_a_demo_store_names_sessions_relative_to_the_demo_out(
+    data: dict[str, Any], tmp_path: Path
+) -> None:
+    # A demo keeps its store in <out>/demo/trainings, its sessions in <out>/<id>.
+    store = TrainingStore(tmp_path / "demo" / "trainings", root=tmp_path)
+    first = reusing(store, data["protocol"], Counting(), participant="VA01")
+    first.session_folder = tmp_path / "VA01-1"
+    first.train("B", data["ds1"], lambda i: None)
+    got = reusing(store, data["protocol"], Counting()).train("B", data["ds2"], lambda i: None)
+    assert got["reused"]["session_folder"] == "VA01-1"
+    assert got["reused"]["file"] == f"demo/trainings/{got['reused']['training']}.json"
