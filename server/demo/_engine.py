@@ -43,6 +43,9 @@ class _Events:
             self.on_event(payload)
 
 
+HEADLESS_PUBLISH_HZ = 1.0  # state frames per simulated second (the last one stays readable)
+
+
 class HeadlessEngine:
     """An Engine on a FakeClock with the demo's seams; ``cmd`` sends commands."""
 
@@ -62,6 +65,10 @@ class HeadlessEngine:
             "protocols_dir": protocols_dir,
             "synchronous_publish": True,  # events reach on_event within the tick
             "inline_training": True,  # a training thread would race the fake clock
+            # No page watches a headless engine: its frames (and 3D scene updates) go
+            # nowhere, and building one per tick took ~7 % of the in-silico loop.
+            "publish_hz": HEADLESS_PUBLISH_HZ,
+            "scene_hz": HEADLESS_PUBLISH_HZ,
         }
         self.engine = Engine(
             config,
