@@ -139,6 +139,26 @@ class VirtualBody:
         self._n_block = NOISE_BLOCK
         self._zi = 0
 
+    # --- for a caller that runs body_step in its own compiled loop (``_reach_kernel``) --
+    def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(S (N_S,), delay line (nd, 4), P (N_P,), noise block (rows, 5)): the arrays that
+        ``_kernel.body_step`` works on; S and the delay line are updated in place."""
+        return self._S, self._ring, self._P, self._Z
+
+    @property
+    def noise_row(self) -> int:
+        """The noise block's row the next step uses (== rows: a new block is due)."""
+        return self._zi
+
+    def refill_noise(self) -> None:
+        """Draw the next noise block, as ``step`` does when the block is used up."""
+        self._new_block()
+
+    def stepped(self, steps: int, noise_row: int) -> None:
+        """Account for ``steps`` steps taken by a compiled caller, now at ``noise_row``."""
+        self._k += steps
+        self._zi = noise_row
+
     def _noise_rows(self, n: int) -> np.ndarray:
         parts = []
         while n > 0:

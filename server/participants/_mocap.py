@@ -36,20 +36,28 @@ def measure_angles(
 
 class VirtualMocap:
     """Streaming form: ``measure(q_fe, q_urd)`` for one sample; noise drawn in blocks of
-    ``block`` samples, so the values never depend on how the caller groups them."""
+    ``block`` samples, so the values never depend on how the caller groups them.
+
+    ``noise`` (block, 2) and ``index`` (its next row) are public so that the compiled
+    read of the reaching participant (``_reach_kernel``) can take samples itself; it
+    calls :meth:`refill` where ``measure`` would draw."""
 
     def __init__(self, ind: Individual, rng: np.random.Generator, block: int = 1024) -> None:
         self.ind = ind
         self._rng = rng
         self._blocksize = block
-        self._noise: list[list[float]] = []
-        self._i = 0
+        self.noise = np.zeros((0, 2))
+        self.index = 0
+
+    def refill(self) -> None:
+        """Draw the next block of unit normal numbers (block, 2)."""
+        self.noise = self._rng.standard_normal((self._blocksize, 2))
+        self.index = 0
 
     def measure(self, q_fe_rad: float, q_urd_rad: float) -> tuple[float, float]:
-        if self._i >= len(self._noise):
-            self._noise = self._rng.standard_normal((self._blocksize, 2)).tolist()
-            self._i = 0
-        e = self._noise[self._i]
-        self._i += 1
+        if self.index >= self.noise.shape[0]:
+            self.refill()
+        e0, e1 = float(self.noise[self.index, 0]), float(self.noise[self.index, 1])
+        self.index += 1
         s = self.ind.mocap_noise_rad
-        return q_fe_rad + self.ind.urd_leak * q_urd_rad + s * e[0], q_urd_rad + s * e[1]
+        return q_fe_rad + self.ind.urd_leak * q_urd_rad + s * e0, q_urd_rad + s * e1

@@ -4,7 +4,10 @@
 each tick it looks at the screen (``screen()``, called once per read), decides
 (reaching policy, or cue follower while a cue is shown), steps its body, and
 samples its wrist with the virtual motion capture; then it returns the raw EMG
-samples due (``synthesize_emg_stream``, Myo-like). The data depend only on the
+samples due (``synthesize_emg_stream``, Myo-like). While no cue is shown (the
+trial blocks) a read's ticks are one compiled call (``_reach_kernel``) on the
+policy's array state (``_policy_compiled``), with the numbers of the readable
+:class:`ReachingPolicy`; the cue follower steps in Python. The data depend only on the
 tick grid and what the screen showed, never on how often ``read`` is called
 (beyond the screen being sampled at the reads).
 
@@ -47,7 +50,32 @@ from ._individual import (
 )
 from ._live_follow import CueFollower
 from ._mocap import VirtualMocap
-from ._policy import ReachingPolicy
+from ._policy_compiled import CompiledPolicy
+from ._reach_kernel import (
+    C_BODY_K,
+    C_BODY_ZI,
+    C_MOCAP_I,
+    C_MOCAP_J,
+    C_MOCAP_K,
+    C_REC,
+    N_CNT,
+    N_V,
+    STATUS_BODY_NOISE,
+    STATUS_DONE,
+    STATUS_MOCAP_NOISE,
+    STATUS_NORMALS,
+    V_CURSOR,
+    V_CURSOR_SHOWN,
+    V_DT,
+    V_LEAD,
+    V_MOCAP_FS_DT,
+    V_MOCAP_LEAK,
+    V_MOCAP_SD,
+    V_T0,
+    V_TARGET,
+    V_TARGET_SHOWN,
+    reach_run,
+)
 from ._strategy import KEEPS_LOW, ReachingStrategy
 
 PAPER_CONTACT_RAD = math.radians(1.4)  # (8 + 6) dp at 10 px/deg (protocols/paper.toml)
@@ -161,7 +189,7 @@ class VirtualParticipantSource(EmgSource):
             q0_rad=self.start_rad,
         )
         lims = (0.95 * ind.extension_limit_rad, 0.95 * ind.flexion_limit_rad)
-        self.policy = ReachingPolicy(
+        self.policy = CompiledPolicy(
             self.strategy,
             participant_rng(seed, prof, STREAM_POLICY),
             contact_rad=self.contact_rad,
@@ -169,6 +197,7 @@ class VirtualParticipantSource(EmgSource):
             limits_rad=lims,
             t0_s=self._t0,
             q0_rad=self.start_rad,
+            dt_s=self.dt_s,
         )
         self.follower = CueFollower(ind, participant_rng(seed, prof, STREAM_FOLLOW), self._t0)
         self._following = False
@@ -176,10 +205,17 @@ class VirtualParticipantSource(EmgSource):
         self._emg_rng = participant_rng(seed, prof, STREAM_EMG)
         self._synth: SynthState | None = None
         self._emg_j = 0  # EMG samples delivered
-        self._drives: list[tuple[float, float]] = []  # per tick since tick self._drive_k0
+        self._drives = np.zeros((256, 2))  # (ext, flex) per tick since tick self._drive_k0
+        self._n_drives = 0
         self._drive_k0 = 0
         self._mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
         self._mocap_j, self._mocap_k = 0, 0  # next motion-capture sample and its tick
+        self._V = np.zeros(N_V)  # the compiled read's scalars (_reach_kernel)
+        self._V[V_T0], self._V[V_DT], self._V[V_LEAD] = self._t0, self.dt_s, self._lead
+        self._V[V_MOCAP_FS_DT] = ind.mocap_fs_hz * self.dt_s
+        self._V[V_MOCAP_SD], self._V[V_MOCAP_LEAK] = ind.mocap_noise_rad, ind.urd_leak
+        self._cnt = np.zeros(N_CNT, dtype=np.int64)
+        self._mout = np.zeros((64, 3))
         self._mocap_out = []
         self._measured = None
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
@@ -215,47 +251,105 @@ class VirtualParticipantSource(EmgSource):
             return self.strategy.baseline_cocontraction
         return self.follower.cocontraction if self._following else self.policy.cocontraction
 
+    def pending_drives(self) -> np.ndarray:
+        """A copy of the drives (extensor, flexor), one row per tick, that the EMG has not
+        consumed yet (all ticks from the start if ``read`` was never called), (n, 2)."""
+        return self._drives[: self._n_drives].copy()
+
     def drain_mocap(self) -> list[tuple[float, float, float]]:
         """Motion-capture samples (t_s, fe_rad, urd_rad) since the last call."""
         out, self._mocap_out = self._mocap_out, []
         return out
 
-    def _tick(self, t: float, view: _View) -> None:
-        lead = self._lead
-        cursor, target, cue, instruction = view
-        if cue is not None:
-            if not self._following:
-                self.follower.reset(t, self._q_int)
-                self._following = True
-            f = self.follower
-            f.observe(t, cue[0], cue[1], instruction)
-            q, dq, _ = f.intent(t)
-            qa, dqa, ddqa = f.intent(t, lead)
-            cc, urd = f.cocontraction, f.q_urd_rad
-        else:
-            p = self.policy
-            if self._following:
-                p.reset(t, self._q_int)
-                self._following = False
-            p.observe(t, cursor, target)
-            q, dq, _ = p.intent(t)
-            qa, dqa, ddqa = p.intent(t + lead)
-            cc, urd = p.cocontraction, 0.0
+    def _room_for(self, n: int) -> None:
+        """Make room for ``n`` more ticks of drives."""
+        need = self._n_drives + n
+        if need > self._drives.shape[0]:
+            grown = np.zeros((max(need, 2 * self._drives.shape[0]), 2))
+            grown[: self._n_drives] = self._drives[: self._n_drives]
+            self._drives = grown
+
+    def _follow_tick(self, t: float, cue: tuple[float, float], instruction: str | None) -> None:
+        """One tick following the acquisition cue (Python: not in the trial blocks)."""
+        if not self._following:
+            self.follower.reset(t, self._q_int)
+            self._following = True
+        f = self.follower
+        f.observe(t, cue[0], cue[1], instruction)
+        q, dq, _ = f.intent(t)
+        qa, dqa, ddqa = f.intent(t, self._lead)
         self._q_int = q
-        self._drives.append(self._body.step(qa, dqa, ddqa, q, dq, cc, urd))
+        self._drives[self._n_drives] = self._body.step(
+            qa, dqa, ddqa, q, dq, f.cocontraction, f.q_urd_rad
+        )
+        self._n_drives += 1
 
     def advance(self, now_s: float) -> None:
         """Step the participant through every tick at or before ``now_s``."""
         n_due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) + 1
         if n_due <= self._k:
             return
-        view = _as_view(self._screen() if self._screen is not None else None)
+        cursor, target, cue, instruction = _as_view(
+            self._screen() if self._screen is not None else None
+        )
+        self._room_for(n_due - self._k)
+        if cue is None:
+            self._reach(n_due, cursor, target)
+            return
         for k in range(self._k, n_due):
             if k >= self._mocap_k:  # a motion-capture sample of the state at this tick
                 self._measure(self._t0 + k * self.dt_s)
                 self._mocap_j += 1
                 self._mocap_k = round(self._mocap_j / (self.participant.mocap_fs_hz * self.dt_s))
-            self._tick(self._t0 + k * self.dt_s, view)
+            self._follow_tick(self._t0 + k * self.dt_s, cue, instruction)
+        self._k = n_due
+
+    def _reach(self, n_due: int, cursor: float | None, target: float | None) -> None:
+        """Ticks ``self._k .. n_due - 1`` of the reaching policy, motion capture and body
+        in compiled calls (``_reach_kernel.reach_run``: one per read, plus one per new
+        block of random numbers)."""
+        p, body, mocap = self.policy, self._body, self._mocap
+        if self._following:
+            p.reset(self._t0 + self._k * self.dt_s, self._q_int)
+            self._following = False
+        V, cnt = self._V, self._cnt
+        V[V_CURSOR], V[V_CURSOR_SHOWN] = (0.0, 0.0) if cursor is None else (cursor, 1.0)
+        V[V_TARGET], V[V_TARGET_SHOWN] = (0.0, 0.0) if target is None else (target, 1.0)
+        cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
+        cnt[C_MOCAP_J], cnt[C_MOCAP_K], cnt[C_MOCAP_I] = self._mocap_j, self._mocap_k, mocap.index
+        cnt[C_REC] = self._n_drives
+        if self._mout.shape[0] < n_due - self._k:
+            self._mout = np.zeros((n_due - self._k, 3))
+        k = self._k
+        while k < n_due:
+            S, ring, P, Z = body.kernel_arrays()
+            done, status, n_mocap = reach_run(
+                k, n_due - k, V, p.SP, p.PS, p.PI, p.ring, p.zbuf,
+                S, ring, P, Z, mocap.noise, cnt, self._drives, self._mout,
+            )  # fmt: skip
+            if n_mocap:
+                rows = self._mout[:n_mocap].tolist()
+                self._mocap_out += [(r[0], r[1], r[2]) for r in rows]
+                self._measured = (rows[-1][1], rows[-1][2])
+            k += done
+            if status == STATUS_DONE:
+                break
+            if status == STATUS_BODY_NOISE:  # where VirtualBody.step draws its next block
+                body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
+                body.refill_noise()
+                cnt[C_BODY_ZI] = body.noise_row
+            elif status == STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
+                mocap.refill()
+                cnt[C_MOCAP_I] = mocap.index
+            elif status == STATUS_NORMALS:
+                p.refill_normals()
+            else:
+                p.grow_history()
+        body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
+        self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
+        mocap.index = int(cnt[C_MOCAP_I])
+        self._n_drives = int(cnt[C_REC])
+        self._q_int = p.intended
         self._k = n_due
 
     def _measure(self, t_s: float) -> None:
@@ -280,11 +374,13 @@ class VirtualParticipantSource(EmgSource):
         j = np.arange(self._emg_j, self._emg_j + n_new)
         self._emg_j += n_new
         ks = np.rint(j / (fs * self.dt_s)).astype(np.int64) - self._drive_k0
-        ks = np.clip(ks, 0, len(self._drives) - 1)
-        drives = np.asarray(self._drives)[ks]
+        ks = np.clip(ks, 0, self._n_drives - 1)
+        drives = self._drives[ks]
         keep = int(ks[-1])
         self._drive_k0 += keep
-        del self._drives[:keep]
+        rest = self._n_drives - keep  # drop the ticks no later sample needs
+        self._drives[:rest] = self._drives[keep : self._n_drives]
+        self._n_drives = rest
         x, self._synth = synthesize_emg_stream(
             drives, self.participant.emg, self._emg_rng, self._synth
         )

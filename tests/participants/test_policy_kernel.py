@@ -1,0 +1,234 @@
+"""The compiled reaching policy and read (``_policy_kernel``, ``_policy_compiled``,
+``_reach_kernel``) against the readable Python they replace, tick by tick, exactly.
+
+The reference for the policy is :class:`ReachingPolicy` (kept as the readable model);
+the reference for the source is ``ReferenceParticipant`` below: the per-tick loop of
+``VirtualParticipantSource`` as it was before the compiled read (commit 1753aa1),
+written out with the same parts (ReachingPolicy, CueFollower, VirtualBody.step,
+VirtualMocap.measure)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from server.participants import (
+    ADAPTS_IMPEDANCE,
+    KEEPS_LOW,
+    ReachingPolicy,
+    ReachingStrategy,
+    ScreenView,
+    VirtualBody,
+    VirtualParticipantSource,
+    get_profile,
+    make_individual,
+    participant_rng,
+)
+from server.participants._individual import (
+    STREAM_FOLLOW,
+    STREAM_MOCAP,
+    STREAM_MOTOR,
+    STREAM_POLICY,
+    STREAM_PROPRIO,
+    Individual,
+)
+from server.participants._live_follow import CueFollower
+from server.participants._mocap import VirtualMocap
+from server.participants._policy_compiled import CompiledPolicy
+
+CONTACT = math.radians(1.4)  # paper.toml: (8 + 6) dp at 10 px/deg
+Screen = tuple[float | None, float | None]
+
+
+def test_a_block_of_normals_is_the_scalar_and_pair_draws_in_order() -> None:
+    """What the compiled policy relies on: numpy's Generator fills an array element by
+    element, so one block equals the reference's interleaved scalar and size-2 draws,
+    and leaves the Generator in the same state after as many numbers."""
+    a, b = np.random.default_rng(11), np.random.default_rng(11)
+    drawn: list[float] = []
+    for i in range(3000):
+        drawn += [float(a.standard_normal())] if i % 3 else a.standard_normal(2).tolist()
+    assert np.array_equal(np.array(drawn), b.standard_normal(len(drawn)))
+    assert a.bit_generator.state == b.bit_generator.state
+
+
+def _screen_history(t: float, cursor_of_t: float) -> Screen:
+    """A screen with all the policy's cases: targets appear, change, vanish (goal = start),
+    one beyond the limits, the cursor hidden for a while, a cursor held at 0 by a "force"
+    while the target is far (impedance adaptation), then released."""
+    if t < 0.3:
+        return cursor_of_t, None
+    if t < 2.5:
+        return cursor_of_t, math.radians(20)
+    if t < 3.0:
+        return (None if t < 2.8 else cursor_of_t), math.radians(-15)  # hidden cursor
+    if t < 5.5:
+        return 0.0, math.radians(25)  # stuck: pushing fails
+    if t < 6.0:
+        return cursor_of_t, None  # no target: relax, goal = start
+    if t < 7.5:
+        return cursor_of_t, math.radians(80)  # beyond the intent's limits
+    return cursor_of_t, math.radians(-5)
+
+
+def _lagged_plant(history: list[float], k: int) -> float:
+    """A cursor that follows the intent 40 ms late, with a 2 deg offset (a plant the
+    policy must correct for)."""
+    return history[max(0, k - 40)] + math.radians(2.0)
+
+
+def _decisions(p: ReachingPolicy) -> tuple[float | None, float, bool]:
+    return p._goal, p._t_ready, p._fresh
+
+
+@pytest.mark.parametrize("strategy", [KEEPS_LOW, ADAPTS_IMPEDANCE], ids=lambda s: s.name)
+@pytest.mark.parametrize("seed", [0, 7])
+def test_compiled_policy_equals_the_reference_at_every_tick(
+    strategy: ReachingStrategy, seed: int
+) -> None:
+    """Same screen history (new targets, hidden cursor, no target, a target beyond the
+    limits, a stuck cursor with adaptation on) and the same Generator seed: at every
+    1 ms tick the same intent at t and t + lead, co-contraction, submovement, count of
+    submovements and decision state (goal, time ready, fresh goal), exactly. A reset
+    at 6.5 s (as when the source leaves the cue follower); the compiled one starts
+    with a history sized for 10 ms ticks, so it must grow it on the way."""
+    kw = dict(contact_rad=CONTACT, limits_rad=(-0.9, 0.9), t0_s=0.0, q0_rad=0.0)
+    ref = ReachingPolicy(strategy, np.random.default_rng(seed), **kw)  # type: ignore[arg-type]
+    fast = CompiledPolicy(strategy, np.random.default_rng(seed), dt_s=0.01, **kw)  # type: ignore[arg-type]
+    intents: list[float] = []
+    lead = 0.03
+    c_max = 0.0
+    for k in range(9000):
+        t = k * 0.001
+        if k == 6500:
+            ref.reset(t, intents[-1])
+            fast.reset(t, intents[-1])
+        cursor, target = _screen_history(t, _lagged_plant(intents, k) if intents else 0.0)
+        ref.observe(t, cursor, target)
+        fast.observe(t, cursor, target)
+        assert fast.intent(t) == ref.intent(t), f"tick {k}"
+        assert fast.intent(t + lead) == ref.intent(t + lead), f"tick {k}"
+        assert fast.cocontraction == ref.cocontraction, f"tick {k}"
+        assert fast.n_submovements == ref.n_submovements, f"tick {k}"
+        assert fast.submovement == ref.submovement, f"tick {k}"
+        assert fast.decisions() == _decisions(ref), f"tick {k}"
+        intents.append(ref.intent(t)[0])
+        c_max = max(c_max, ref.cocontraction)
+    assert fast.ring.shape[0] > math.ceil(0.35 / 0.01) + 8  # it grew
+    assert ref.n_submovements >= 8  # the history made it decide often
+    if strategy.adapts_impedance:  # the stuck phase raised co-contraction
+        assert c_max > strategy.baseline_cocontraction + 0.1
+
+
+class ReferenceParticipant:
+    """``VirtualParticipantSource``'s tick loop before the compiled read (1753aa1): the
+    Python policy, the cue follower, the body one step at a time, the motion capture."""
+
+    def __init__(self, ind: Individual, strategy: ReachingStrategy, contact_rad: float) -> None:
+        seed, prof = ind.seed, ind.profile
+        self.ind, self.dt_s, self.lead = ind, 0.001, ind.feedforward_lead_s
+        motor, proprio = (participant_rng(seed, prof, s) for s in (STREAM_MOTOR, STREAM_PROPRIO))
+        self.body = VirtualBody(ind, motor, proprio, dt_s=0.001)
+        lims = (0.95 * ind.extension_limit_rad, 0.95 * ind.flexion_limit_rad)
+        pol_rng = participant_rng(seed, prof, STREAM_POLICY)
+        self.policy = ReachingPolicy(strategy, pol_rng, contact_rad=contact_rad, limits_rad=lims)
+        self.follower = CueFollower(ind, participant_rng(seed, prof, STREAM_FOLLOW), 0.0)
+        self.mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
+        self.following, self.q_int, self.k = False, 0.0, 0
+        self.mocap_j, self.mocap_k = 0, 0
+        self.drives: list[tuple[float, float]] = []
+        self.mocap_out: list[tuple[float, float, float]] = []
+
+    def _tick(self, t: float, view: ScreenView) -> None:
+        if view.cue_rad is not None:
+            if not self.following:
+                self.follower.reset(t, self.q_int)
+                self.following = True
+            f = self.follower
+            f.observe(t, view.cue_rad[0], view.cue_rad[1], view.instruction)
+            q, dq, _ = f.intent(t)
+            qa, dqa, ddqa = f.intent(t, self.lead)
+            cc, urd = f.cocontraction, f.q_urd_rad
+        else:
+            p = self.policy
+            if self.following:
+                p.reset(t, self.q_int)
+                self.following = False
+            p.observe(t, view.cursor_rad, view.target_rad)
+            q, dq, _ = p.intent(t)
+            qa, dqa, ddqa = p.intent(t + self.lead)
+            cc, urd = p.cocontraction, 0.0
+        self.q_int = q
+        self.drives.append(self.body.step(qa, dqa, ddqa, q, dq, cc, urd))
+
+    def advance(self, now_s: float, view: ScreenView) -> None:
+        n_due = math.floor(now_s / self.dt_s + 1e-9) + 1
+        for k in range(self.k, n_due):
+            if k >= self.mocap_k:
+                fe, urd = self.mocap.measure(self.body.q, self.body.q_urd)
+                self.mocap_out.append((k * self.dt_s, fe, urd))
+                self.mocap_j += 1
+                self.mocap_k = round(self.mocap_j / (self.ind.mocap_fs_hz * self.dt_s))
+            self._tick(k * self.dt_s, view)
+        self.k = max(self.k, n_due)
+
+    @property
+    def cocontraction(self) -> float:
+        return self.follower.cocontraction if self.following else self.policy.cocontraction
+
+
+def _view(t: float, true_q: float) -> ScreenView:
+    """The screen of a session: a cue (acquisition) first, then reaching with the
+    cursor = the wrist (ideal decoder), hidden for a while, new targets."""
+    if t < 1.5:
+        cue = math.radians(20) * math.sin(2 * math.pi * 0.5 * t)
+        return ScreenView(cue_rad=(cue, 0.0), instruction="stiff")
+    cursor, target = _screen_history(t - 1.5, true_q)
+    return ScreenView(cursor_rad=cursor, target_rad=target)
+
+
+@pytest.mark.parametrize(("profile", "strategy"),
+                         [("able", ADAPTS_IMPEDANCE), ("amputee", KEEPS_LOW)])  # fmt: skip
+def test_source_equals_the_reference_loop_at_every_tick(
+    profile: str, strategy: ReachingStrategy
+) -> None:
+    """The source's compiled read against the per-tick reference, reads of 1 to 40 ms
+    (the screen sampled once per read, as the engine does), 11 s: 2 body noise blocks,
+    a motion-capture block, a cue before and in the middle (the follower/policy switch).
+    Equal drives at every tick, equal motion-capture samples, and after every read equal
+    wrist, intent, co-contraction, policy decisions."""
+    ind = make_individual(get_profile(profile), 4)
+    clock = [0.0]
+    src = VirtualParticipantSource(ind, strategy=strategy, clock=lambda: clock[0],
+                                   contact_rad=CONTACT)  # fmt: skip
+    ref = ReferenceParticipant(ind, strategy, CONTACT)
+    src.attach_screen(lambda: view[0])
+    src.start()
+    rng = np.random.default_rng(3)
+    k, n_reads = 0, 0
+    mocap_src: list[tuple[float, float, float]] = []
+    while k < 11_000:
+        t = k * 0.001
+        view = [_view(t, ref.body.q) if not 6.0 <= t < 6.3 else _view(0.5, 0.0)]
+        k += int(rng.integers(1, 41))
+        clock[0] = k * 0.001
+        src.advance(clock[0])
+        ref.advance(clock[0], view[0])
+        mocap_src += src.drain_mocap()
+        n_reads += 1
+        assert src.true_angle == (ref.body.q, ref.body.q_urd), f"read {n_reads}"
+        assert src.intended_angle == ref.q_int
+        assert src.cocontraction == ref.cocontraction
+        if not ref.following:
+            p = src.policy
+            assert (p.n_submovements, p.submovement) == (
+                ref.policy.n_submovements,
+                ref.policy.submovement,
+            )
+            assert p.decisions() == _decisions(ref.policy)
+    assert np.array_equal(src.pending_drives(), np.array(ref.drives))
+    assert mocap_src == ref.mocap_out and len(mocap_src) > 1024
+    assert ref.body.steps > 2 * 2048
+    assert ref.policy.n_submovements >= 8
