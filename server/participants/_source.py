@@ -74,6 +74,7 @@ from ._reach_kernel import (
     V_T0,
     V_TARGET,
     V_TARGET_SHOWN,
+    emg_drives,
     reach_run,
 )
 from ._strategy import KEEPS_LOW, ReachingStrategy
@@ -371,17 +372,12 @@ class VirtualParticipantSource(EmgSource):
         n_new = ((n_due - self._emg_j) // ps) * ps
         if n_new <= 0:
             return self._empty_chunk
-        j = np.arange(self._emg_j, self._emg_j + n_new)
+        t, drives, keep = emg_drives(self._emg_j, n_new, fs, fs * self.dt_s, self._t0,
+                                     self._drive_k0, self._drives, self._n_drives)  # fmt: skip
         self._emg_j += n_new
-        ks = np.rint(j / (fs * self.dt_s)).astype(np.int64) - self._drive_k0
-        ks = np.clip(ks, 0, self._n_drives - 1)
-        drives = self._drives[ks]
-        keep = int(ks[-1])
         self._drive_k0 += keep
-        rest = self._n_drives - keep  # drop the ticks no later sample needs
-        self._drives[:rest] = self._drives[keep : self._n_drives]
-        self._n_drives = rest
+        self._n_drives -= keep  # emg_drives dropped the ticks no later sample needs
         x, self._synth = synthesize_emg_stream(
             drives, self.participant.emg, self._emg_rng, self._synth
         )
-        return EmgChunk(self._t0 + j / fs, x)
+        return EmgChunk(t, x)

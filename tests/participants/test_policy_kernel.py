@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from server.acquisition import SynthState, synthesize_emg_stream
 from server.participants import (
     ADAPTS_IMPEDANCE,
     KEEPS_LOW,
@@ -27,6 +28,7 @@ from server.participants import (
     participant_rng,
 )
 from server.participants._individual import (
+    STREAM_EMG,
     STREAM_FOLLOW,
     STREAM_MOCAP,
     STREAM_MOTOR,
@@ -138,7 +140,10 @@ class ReferenceParticipant:
         self.mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
         self.following, self.q_int, self.k = False, 0.0, 0
         self.mocap_j, self.mocap_k = 0, 0
-        self.drives: list[tuple[float, float]] = []
+        self.drives: list[tuple[float, float]] = []  # per tick since tick self.drive_k0
+        self.drive_k0, self.emg_j = 0, 0
+        self.emg_rng = participant_rng(seed, prof, STREAM_EMG)
+        self.synth: SynthState | None = None
         self.mocap_out: list[tuple[float, float, float]] = []
 
     def _tick(self, t: float, view: ScreenView) -> None:
@@ -174,6 +179,25 @@ class ReferenceParticipant:
             self._tick(k * self.dt_s, view)
         self.k = max(self.k, n_due)
 
+    def read(self, now: float, view: ScreenView) -> tuple[np.ndarray, np.ndarray]:
+        """The EMG (t (n,), samples (n, 8)) of ``VirtualParticipantSource.read``."""
+        self.advance(now, view)
+        fs, ps = self.ind.emg.fs_hz, 2
+        n_due = math.floor(now * fs + 1e-9) + 1
+        n_new = ((n_due - self.emg_j) // ps) * ps
+        if n_new <= 0:
+            return np.zeros(0), np.zeros((0, 8))
+        j = np.arange(self.emg_j, self.emg_j + n_new)
+        self.emg_j += n_new
+        ks = np.rint(j / (fs * self.dt_s)).astype(np.int64) - self.drive_k0
+        ks = np.clip(ks, 0, len(self.drives) - 1)
+        drives = np.asarray(self.drives)[ks]
+        keep = int(ks[-1])
+        self.drive_k0 += keep
+        del self.drives[:keep]
+        x, self.synth = synthesize_emg_stream(drives, self.ind.emg, self.emg_rng, self.synth)
+        return 0.0 + j / fs, x
+
     @property
     def cocontraction(self) -> float:
         return self.follower.cocontraction if self.following else self.policy.cocontraction
@@ -189,16 +213,18 @@ def _view(t: float, true_q: float) -> ScreenView:
     return ScreenView(cursor_rad=cursor, target_rad=target)
 
 
-@pytest.mark.parametrize(("profile", "strategy"),
-                         [("able", ADAPTS_IMPEDANCE), ("amputee", KEEPS_LOW)])  # fmt: skip
+@pytest.mark.parametrize(("profile", "strategy", "emg"),
+                         [("able", ADAPTS_IMPEDANCE, False), ("amputee", KEEPS_LOW, False),
+                          ("able", KEEPS_LOW, True)])  # fmt: skip
 def test_source_equals_the_reference_loop_at_every_tick(
-    profile: str, strategy: ReachingStrategy
+    profile: str, strategy: ReachingStrategy, emg: bool
 ) -> None:
     """The source's compiled read against the per-tick reference, reads of 1 to 40 ms
     (the screen sampled once per read, as the engine does), 11 s: 2 body noise blocks,
     a motion-capture block, a cue before and in the middle (the follower/policy switch).
     Equal drives at every tick, equal motion-capture samples, and after every read equal
-    wrist, intent, co-contraction, policy decisions."""
+    wrist, intent, co-contraction, policy decisions; with ``emg``, ``read`` itself: the
+    same EMG chunks (times and samples) and the same ticks kept for the next read."""
     ind = make_individual(get_profile(profile), 4)
     clock = [0.0]
     src = VirtualParticipantSource(ind, strategy=strategy, clock=lambda: clock[0],
@@ -214,8 +240,13 @@ def test_source_equals_the_reference_loop_at_every_tick(
         view = [_view(t, ref.body.q) if not 6.0 <= t < 6.3 else _view(0.5, 0.0)]
         k += int(rng.integers(1, 41))
         clock[0] = k * 0.001
-        src.advance(clock[0])
-        ref.advance(clock[0], view[0])
+        if emg:
+            chunk = src.read()
+            t_ref, x_ref = ref.read(clock[0], view[0])
+            assert np.array_equal(chunk.t_s, t_ref) and np.array_equal(chunk.samples, x_ref)
+        else:
+            src.advance(clock[0])
+            ref.advance(clock[0], view[0])
         mocap_src += src.drain_mocap()
         n_reads += 1
         assert src.true_angle == (ref.body.q, ref.body.q_urd), f"read {n_reads}"
