@@ -141,7 +141,7 @@ def policy_reset(PS: np.ndarray, PI: np.ndarray, t_s: float, q_rad: float) -> No
 
 @register_jitable
 def _draw(PI: np.ndarray, zbuf: np.ndarray) -> float:
-    z = zbuf[PI[PI_ZI]]
+    z = float(zbuf[PI[PI_ZI]])
     PI[PI_ZI] += 1
     return z
 
@@ -164,7 +164,7 @@ def _settled(SP: np.ndarray, PI: np.ndarray, ring: np.ndarray) -> bool:
             hi = c
         if c < lo:
             lo = c
-    return hi - lo <= SP[SP_SETTLE_SPEED] * SP[SP_SETTLE_WIN]
+    return bool(hi - lo <= SP[SP_SETTLE_SPEED] * SP[SP_SETTLE_WIN])
 
 
 @register_jitable

@@ -98,7 +98,7 @@ def reach_run(
         qa, dqa, ddqa = sub_at(PS, t + lead)
         PS[PS_Q_INT] = q
         zi = cnt[C_BODY_ZI]
-        body_step(S, bring, cnt[C_BODY_K], P, qa, dqa, ddqa, q, dq, PS[PS_C], 0.0, Z[zi])
+        body_step(S, bring, cnt[C_BODY_K], P, qa, dqa, ddqa, q, dq, PS[PS_C], 0.0, Z[zi])  # type: ignore[no-untyped-call]
         cnt[C_BODY_ZI] = zi + 1
         cnt[C_BODY_K] += 1
         r = cnt[C_REC]
@@ -132,7 +132,7 @@ def emg_drives(
     for i in range(n):
         j = j0 + i
         t[i] = t0_s + j / fs_hz
-        k = np.int64(np.rint(j / fs_dt)) - k0
+        k = int(np.rint(j / fs_dt)) - k0
         if k < 0:
             k = 0
         if k > n_drives - 1:
