@@ -128,17 +128,22 @@ class ReferenceParticipant:
     """``VirtualParticipantSource``'s tick loop before the compiled read (1753aa1): the
     Python policy, the cue follower, the body one step at a time, the motion capture."""
 
-    def __init__(self, ind: Individual, strategy: ReachingStrategy, contact_rad: float) -> None:
+    def __init__(
+        self, ind: Individual, strategy: ReachingStrategy, contact_rad: float,
+        t0_s: float, dt_s: float, start_rad: float,
+    ) -> None:  # fmt: skip
         seed, prof = ind.seed, ind.profile
-        self.ind, self.dt_s, self.lead = ind, 0.001, ind.feedforward_lead_s
+        self.ind, self.t0, self.dt_s, self.lead = ind, t0_s, dt_s, ind.feedforward_lead_s
         motor, proprio = (participant_rng(seed, prof, s) for s in (STREAM_MOTOR, STREAM_PROPRIO))
-        self.body = VirtualBody(ind, motor, proprio, dt_s=0.001)
+        self.body = VirtualBody(ind, motor, proprio, dt_s=dt_s, q0_rad=start_rad)
         lims = (0.95 * ind.extension_limit_rad, 0.95 * ind.flexion_limit_rad)
         pol_rng = participant_rng(seed, prof, STREAM_POLICY)
-        self.policy = ReachingPolicy(strategy, pol_rng, contact_rad=contact_rad, limits_rad=lims)
-        self.follower = CueFollower(ind, participant_rng(seed, prof, STREAM_FOLLOW), 0.0)
+        self.policy = ReachingPolicy(strategy, pol_rng, contact_rad=contact_rad,
+                                     start_rad=start_rad, limits_rad=lims, t0_s=t0_s,
+                                     q0_rad=start_rad)  # fmt: skip
+        self.follower = CueFollower(ind, participant_rng(seed, prof, STREAM_FOLLOW), t0_s)
         self.mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
-        self.following, self.q_int, self.k = False, 0.0, 0
+        self.following, self.q_int, self.k = False, start_rad, 0
         self.mocap_j, self.mocap_k = 0, 0
         self.drives: list[tuple[float, float]] = []  # per tick since tick self.drive_k0
         self.drive_k0, self.emg_j = 0, 0
@@ -169,21 +174,21 @@ class ReferenceParticipant:
         self.drives.append(self.body.step(qa, dqa, ddqa, q, dq, cc, urd))
 
     def advance(self, now_s: float, view: ScreenView) -> None:
-        n_due = math.floor(now_s / self.dt_s + 1e-9) + 1
+        n_due = math.floor((now_s - self.t0) / self.dt_s + 1e-9) + 1
         for k in range(self.k, n_due):
             if k >= self.mocap_k:
                 fe, urd = self.mocap.measure(self.body.q, self.body.q_urd)
-                self.mocap_out.append((k * self.dt_s, fe, urd))
+                self.mocap_out.append((self.t0 + k * self.dt_s, fe, urd))
                 self.mocap_j += 1
                 self.mocap_k = round(self.mocap_j / (self.ind.mocap_fs_hz * self.dt_s))
-            self._tick(k * self.dt_s, view)
+            self._tick(self.t0 + k * self.dt_s, view)
         self.k = max(self.k, n_due)
 
     def read(self, now: float, view: ScreenView) -> tuple[np.ndarray, np.ndarray]:
         """The EMG (t (n,), samples (n, 8)) of ``VirtualParticipantSource.read``."""
         self.advance(now, view)
         fs, ps = self.ind.emg.fs_hz, 2
-        n_due = math.floor(now * fs + 1e-9) + 1
+        n_due = math.floor((now - self.t0) * fs + 1e-9) + 1
         n_new = ((n_due - self.emg_j) // ps) * ps
         if n_new <= 0:
             return np.zeros(0), np.zeros((0, 8))
@@ -196,7 +201,7 @@ class ReferenceParticipant:
         self.drive_k0 += keep
         del self.drives[:keep]
         x, self.synth = synthesize_emg_stream(drives, self.ind.emg, self.emg_rng, self.synth)
-        return 0.0 + j / fs, x
+        return self.t0 + j / fs, x
 
     @property
     def cocontraction(self) -> float:
@@ -213,12 +218,16 @@ def _view(t: float, true_q: float) -> ScreenView:
     return ScreenView(cursor_rad=cursor, target_rad=target)
 
 
-@pytest.mark.parametrize(("profile", "strategy", "emg"),
-                         [("able", ADAPTS_IMPEDANCE, False), ("amputee", KEEPS_LOW, False),
-                          ("able", KEEPS_LOW, True)])  # fmt: skip
+@pytest.mark.parametrize(("profile", "strategy", "emg", "t0_s", "dt_s", "start_rad"), [
+    ("able", ADAPTS_IMPEDANCE, False, 0.0, 0.001, 0.0),
+    ("amputee", KEEPS_LOW, False, 0.0, 0.001, 0.0),
+    ("able", KEEPS_LOW, True, 0.0, 0.001, 0.0),
+    ("able", ADAPTS_IMPEDANCE, True, 12.3456, 0.002, 0.1),  # an engine's clock, 2 ms ticks
+])  # fmt: skip
 def test_source_equals_the_reference_loop_at_every_tick(
-    profile: str, strategy: ReachingStrategy, emg: bool
-) -> None:
+    profile: str, strategy: ReachingStrategy, emg: bool, t0_s: float, dt_s: float,
+    start_rad: float,
+) -> None:  # fmt: skip
     """The source's compiled read against the per-tick reference, reads of 1 to 40 ms
     (the screen sampled once per read, as the engine does), 11 s: 2 body noise blocks,
     a motion-capture block, a cue before and in the middle (the follower/policy switch).
@@ -226,10 +235,10 @@ def test_source_equals_the_reference_loop_at_every_tick(
     wrist, intent, co-contraction, policy decisions; with ``emg``, ``read`` itself: the
     same EMG chunks (times and samples) and the same ticks kept for the next read."""
     ind = make_individual(get_profile(profile), 4)
-    clock = [0.0]
-    src = VirtualParticipantSource(ind, strategy=strategy, clock=lambda: clock[0],
-                                   contact_rad=CONTACT)  # fmt: skip
-    ref = ReferenceParticipant(ind, strategy, CONTACT)
+    clock = [t0_s]
+    src = VirtualParticipantSource(ind, strategy=strategy, clock=lambda: clock[0], dt_s=dt_s,
+                                   contact_rad=CONTACT, start_rad=start_rad)  # fmt: skip
+    ref = ReferenceParticipant(ind, strategy, CONTACT, t0_s, dt_s, start_rad)
     src.attach_screen(lambda: view[0])
     src.start()
     rng = np.random.default_rng(3)
@@ -239,7 +248,7 @@ def test_source_equals_the_reference_loop_at_every_tick(
         t = k * 0.001
         view = [_view(t, ref.body.q) if not 6.0 <= t < 6.3 else _view(0.5, 0.0)]
         k += int(rng.integers(1, 41))
-        clock[0] = k * 0.001
+        clock[0] = t0_s + k * 0.001
         if emg:
             chunk = src.read()
             t_ref, x_ref = ref.read(clock[0], view[0])
