@@ -17,6 +17,11 @@ correcting while the error is small. With no target shown the goal is the start
 position. Co-contraction follows the strategy (``_strategy``). All randomness
 comes from ``rng`` (drawn per decision), so the same screen history gives the
 same intent.
+
+This class is the readable model. The virtual participant source runs its compiled
+twin (``_policy_kernel`` on array state, ``_policy_compiled``), which must make the same
+decisions with the same arithmetic: a change here is a change there, and
+``tests/participants/test_policy_kernel.py`` demands equality at every tick.
 """
 
 from __future__ import annotations
