@@ -153,13 +153,14 @@ def _settled(SP: np.ndarray, PI: np.ndarray, ring: np.ndarray) -> bool:
     head, last = PI[PI_HEAD], PI[PI_MID] - 1
     if ring[last % cap, R_T] - ring[head % cap, R_T] < SP[SP_SETTLE_WIN] - 1e-9:
         return False
-    hi = -math.inf
-    lo = math.inf
     for i in range(head, last + 1):
-        r = i % cap
-        if ring[r, R_CURSOR_SHOWN] == 0.0:
+        if ring[i % cap, R_CURSOR_SHOWN] == 0.0:
             return False  # the cursor was hidden within the window
-        c = ring[r, R_CURSOR]
+    # Python's max()/min() of a list: start at the first, take a later one only if it
+    # compares greater/less (so even a NaN goes the way it goes there).
+    hi = lo = ring[head % cap, R_CURSOR]
+    for i in range(head + 1, last + 1):
+        c = ring[i % cap, R_CURSOR]
         if c > hi:
             hi = c
         if c < lo:

@@ -124,6 +124,40 @@ def test_compiled_policy_equals_the_reference_at_every_tick(
         assert c_max > strategy.baseline_cocontraction + 0.1
 
 
+def _trace_with_nan(p: ReachingPolicy | CompiledPolicy, nan_at_s: float) -> list[object]:
+    """Intents at every tick of a target at 0.35 rad and a cursor stuck at 0.3 rad that is
+    NaN for 50 ms from ``nan_at_s``; ends with ("ValueError", tick) if planning refused
+    (a NaN duration)."""
+    out: list[object] = []
+    for k in range(4000):
+        t = k * 0.001
+        cursor = math.nan if nan_at_s <= t < nan_at_s + 0.05 else 0.3
+        try:
+            p.observe(t, cursor, 0.35)
+        except ValueError:
+            return [*out, ("ValueError", k)]
+        out.append((p.intent(t), p.cocontraction))
+    return out
+
+
+def test_a_nan_cursor_goes_the_same_way() -> None:
+    """A cursor that is NaN for 50 ms (a decoder that blew up), at 60 places: the
+    comparisons NaN makes (Python's max/min of the settle window start at its first
+    value, so a NaN there makes the window "not settled"; the error tests) decide as in
+    the reference, and where the reference refuses a NaN plan the compiled one refuses
+    at the same tick. (Skipping NaN in the window's range made 9 of the 60 differ.)"""
+    raised = 0
+    for i in range(60):
+        nan_at = 0.5 + i * 0.037
+        ref = _trace_with_nan(ReachingPolicy(KEEPS_LOW, np.random.default_rng(0),
+                                             contact_rad=CONTACT), nan_at)  # fmt: skip
+        fast = _trace_with_nan(CompiledPolicy(KEEPS_LOW, np.random.default_rng(0),
+                                              contact_rad=CONTACT), nan_at)  # fmt: skip
+        assert fast == ref, f"NaN from {nan_at} s"
+        raised += ref[-1][0] == "ValueError"  # type: ignore[index]
+    assert 0 < raised < 60  # both outcomes were exercised
+
+
 class ReferenceParticipant:
     """``VirtualParticipantSource``'s tick loop before the compiled read (1753aa1): the
     Python policy, the cue follower, the body one step at a time, the motion capture."""
