@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from server.control import FilteredDerivative, PdGains, pd_torque_nm
 from server.dynamics import JointCoefficients, gravity_torque_nm, plant_step_scalar
 
+from ._b_stretch import N_OUT_B, OUT_TAU_EXT, OUT_TAU_F, X_DQ_F, X_Q_F, run_b_stretch
 from ._mlp import MlpWeights
 from ._signals import StepSignals
 
@@ -101,7 +102,8 @@ def b_step(state: BState, tau_ext_nm: float, model: BModel) -> tuple[BState, Ste
 
 
 class BController:
-    """Stateful wrapper for the loop (``IntentController``)."""
+    """Stateful wrapper for the loop (``IntentController``): one step at a time
+    (``step``) or a stretch of quiet steps in compiled code (``run_stretch``)."""
 
     method = "B"
 
@@ -109,6 +111,7 @@ class BController:
         self.model = model
         self.dt_s = model.dt_s
         self.state = b_initial_state(model, q0_rad)
+        self._out = np.zeros(N_OUT_B)  # the last stretch's step torques (tau_f, tau_ext)
 
     def reset(self, q0_rad: float = 0.0) -> None:
         self.state = b_initial_state(self.model, q0_rad)
@@ -119,3 +122,39 @@ class BController:
     def step(self, tau_ext_nm: float) -> StepSignals:
         self.state, signals = b_step(self.state, tau_ext_nm, self.model)
         return signals
+
+    def run_stretch(
+        self,
+        n: int,
+        q_f_prev_rad: float,
+        watch: NDArray[np.float64],
+        field: NDArray[np.float64],
+        rows: NDArray[np.float64],
+        template: NDArray[np.float64],
+        cols: NDArray[np.int64],
+    ) -> tuple[int, int, StepSignals | None]:
+        """Up to ``n`` quiet steps in one compiled call, their ``state`` rows written into
+        ``rows`` (see ``server.intent.stretch``): the same steps as ``n`` calls of
+        ``step``. Returns (k steps, status, the last step's signals or None)."""
+        st, m = self.state, self.model
+        x = np.array([st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s])
+        k_b, d_b = m.gains.k_b_nm_rad, m.d_b_nm_s_rad
+        k, status = run_b_stretch(x, self._out, k_b, d_b, m.dt_s, m.joint.vector, n,
+                                  q_f_prev_rad, watch, field, rows, template, cols)  # fmt: skip
+        if not k:
+            return k, status, None
+        self.state = BState(
+            st.q_r_rad, st.dq_r_rad_s, float(x[X_Q_F]), float(x[X_DQ_F]), st.deriv_z, st.history
+        )
+        signals = StepSignals(
+            q_r_rad=st.q_r_rad,
+            dq_r_rad_s=st.dq_r_rad_s,
+            q_f_rad=self.state.q_f_rad,
+            dq_f_rad_s=self.state.dq_f_rad_s,
+            tau_r_nm=0.0,
+            tau_f_nm=float(self._out[OUT_TAU_F]),
+            tau_ext_nm=float(self._out[OUT_TAU_EXT]),
+            k_nm_rad=k_b,
+            d_nm_s_rad=d_b,
+        )
+        return k, status, signals

@@ -1,4 +1,5 @@
-"""Method M for the live loop: the compiled step on a preallocated state vector."""
+"""Method M for the live loop: the compiled step on a preallocated state vector, one
+step at a time (``step``) or a stretch of quiet steps at once (``run_stretch``)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from ._layout import (
     ST_Q_R,
 )
 from ._m_kernel import init_state, step_m
+from ._m_stretch import run_m_stretch
 
 
 class MController:
@@ -74,10 +76,33 @@ class MController:
 
     def step(self, tau_ext_nm: float) -> StepSignals:
         p, geom, act, joint, lim, opts = self._args
-        out = self.last
         step_m(self.state, float(tau_ext_nm), self._c[0], self._c[1], p, geom, act, joint, lim,
-               opts, self._delay, out)  # fmt: skip
-        st = self.state
+               opts, self._delay, self.last)  # fmt: skip
+        return self._signals()
+
+    def run_stretch(
+        self,
+        n: int,
+        q_f_prev_rad: float,
+        watch: NDArray[np.float64],
+        field: NDArray[np.float64],
+        rows: NDArray[np.float64],
+        template: NDArray[np.float64],
+        cols: NDArray[np.int64],
+    ) -> tuple[int, int, StepSignals | None]:
+        """Up to ``n`` quiet steps in one compiled call, their ``state`` rows written into
+        ``rows`` (see ``server.intent.stretch``: ``watch``, ``cols``, the status). The
+        same steps as ``n`` calls of ``step``. Returns (k steps, status, the last
+        step's signals or None when none ran)."""
+        p, geom, act, joint, lim, opts = self._args
+        k, status = run_m_stretch(self.state, self._c[0], self._c[1], p, geom, act, joint, lim,
+                                  opts, self._delay, self.last, n, q_f_prev_rad, watch, field,
+                                  rows, template, cols)  # fmt: skip
+        return k, status, self._signals() if k else None
+
+    def _signals(self) -> StepSignals:
+        """The signals of the last step (what ``step`` returns)."""
+        st, out = self.state, self.last
         return StepSignals(
             q_r_rad=float(st[ST_Q_R]),
             dq_r_rad_s=float(st[ST_DQ_R]),

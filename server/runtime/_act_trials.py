@@ -1,9 +1,10 @@
 """Reaching trials of one plan segment: controller, plant, force field, task (DESIGN §3.9).
 
-Per 1 ms step: tau_ext from the force field (only while the target is visible, at the
-previous step's q_f), one controller step (intent model, controller and plant),
-one reaching-task step with the cursor at q_f, one ``state`` row. New normalised
-feature rows reach the controller before the tick's steps (zero-order hold).
+Per 1 ms step: tau_ext from the force field, one controller step, one reaching-task
+step, one ``state`` row (``_trial_tick``: the per-step reference; ``_trial_stretch``:
+the same steps by compiled stretches, used when the controller has ``run_stretch``).
+New normalised feature rows reach the controller before the tick's steps (zero-order
+hold).
 
 Trials: ``writer.start_trial`` at trial start (payload: method, condition,
 target_rad, target_width_rad, target_index) and ``writer.end_trial`` with the
@@ -42,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from server.control import force_field_torque_nm
+from server.intent.stretch import N_WATCH
 from server.protocol import Channels
 from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._intent import IntentControllerLike
@@ -58,7 +59,9 @@ from server.runtime._segment_record import (
     store_trial_start,
 )
 from server.runtime._session import LiveSession
-from server.runtime._trial_rows import HeldSignals, fill_state_row
+from server.runtime._trial_rows import HeldSignals, signal_columns
+from server.runtime._trial_stretch import StretchController, stretch_steps
+from server.runtime._trial_tick import reference_steps
 from server.runtime._trials_frame import trials_frame
 from server.task import (
     ReachingConfig,
@@ -105,7 +108,7 @@ class Trials(Activity):
         self.waiting = step.first_of_block and first_pos == 0 and not resumed
         self.task = ReachingTask(config)
         self.sig: Any = HeldSignals(config.start_rad)
-        self._u = (math.nan, math.nan)
+        self.u = (math.nan, math.nan)  # the last feature row's (u_flex, u_ext)
         self.tau_ext_nm = 0.0  # the force field's torque at the last step [N m]
         self._trial_t0 = math.nan
         self.results: list[dict[str, Any]] = []
@@ -113,9 +116,17 @@ class Trials(Activity):
         self.shown = False
         self.task_clock = PauseClock()  # the task's clock excludes the pauses
         self._t_start_s = 0.0
-        self._width_rad = 2.0 * config.target_radius_px / config.px_per_rad
-        self._idx: dict[str, int] = {}
+        self.width_rad = 2.0 * config.target_radius_px / config.px_per_rad
+        self.row_index: dict[str, int] = {}  # the state rows' columns
         self._paused_by_source = False  # the pause is the source loss's (it ends it)
+        # Quiet steps by compiled stretches when the controller can (False: the per-step
+        # reference, which gives the same results).
+        self.stretches = True
+        self._stretcher: StretchController | None = (
+            controller if hasattr(controller, "run_stretch") else None  # type: ignore[assignment]
+        )
+        self.watch = np.zeros(N_WATCH)  # the stretch's watch vector (server.intent.stretch)
+        self.signal_cols = np.zeros(0, dtype=np.int64)
 
     @property
     def trial_index(self) -> int:
@@ -134,7 +145,8 @@ class Trials(Activity):
     def start(self, t_s: float, session: LiveSession) -> None:
         self.controller.reset(self.config.start_rad)
         self._t_start_s = t_s
-        self._idx = session.state_rows.index
+        self.row_index = session.state_rows.index
+        self.signal_cols = signal_columns(self.row_index)
         record_segment_start(
             session, self.step, t_s, pos=self.pos, resumed=self._resumed,
             normalizer=self._normalizer_record(session),
@@ -163,43 +175,13 @@ class Trials(Activity):
                 except Exception as exc:
                     s.faults.record("controller", ctx.t_s, f"on_features: {exc!r}")
             last = ctx.rows_norm[-1]
-            self._u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
+            self.u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
         self._virtual_participant(ctx.t_s, s)
         self._watch_source(ctx.t_s, s)
-        fv = self.field_vector
-        start_rad = self.config.start_rad
-        run_task = not (self.waiting or self.paused or self.done)
-        for t in ctx.step_t_s:
-            t = float(t)
-            st = self.task.state
-            tau_ext = 0.0
-            if self.paused:  # the plant is held and no force acts while paused
-                self.tau_ext_nm = 0.0
-                self._row(t, s)
-                continue
-            if fv is not None and st.target_visible:
-                tau_ext = force_field_torque_nm(self.sig.q_f_rad, st.target_rad, start_rad, fv)
-            try:
-                self.sig = ctrl.step(tau_ext)
-            except Exception as exc:
-                s.faults.record("controller", t, f"step: {exc!r}")
-            self.tau_ext_nm = tau_ext
-            if run_task:
-                if not self.task.state.active:
-                    if self.pos >= len(self.step.target_indices):
-                        self._finish(t, s)
-                        run_task = False
-                    elif not self.shown:
-                        run_task = False  # the participant's page does not show the task yet
-                    else:
-                        self._start_trial(t, s)
-                if run_task:
-                    events = self.task.step(
-                        self.task_clock.task_t(t), self.sig.q_f_rad, field_active=tau_ext != 0.0
-                    )
-                    if events:
-                        self._events(events, t, s)
-            self._row(t, s)
+        if self.stretches and self._stretcher is not None:
+            stretch_steps(self, s, self._stretcher, ctx.step_t_s)
+        else:
+            reference_steps(self, s, ctx.step_t_s)
 
     def _virtual_participant(self, t_s: float, s: LiveSession) -> None:
         """A virtual participant sees the screen tuple at once and reads the instructions
@@ -228,22 +210,10 @@ class Trials(Activity):
             if self.paused and state == "streaming":
                 self.resume(t_s, s, by="source")
 
-    def _row(self, t: float, s: LiveSession) -> None:
-        fill_state_row(
-            s.state_rows.row(t),
-            self._idx,
-            self.sig,
-            self.task.state,
-            self.tau_ext_nm,
-            self._u,
-            self._width_rad,
-            self.step.block_index,
-            s.last_tick_compute_s,
-        )
-
     # ----- trials ---------------------------------------------------------------------
 
-    def _start_trial(self, t: float, s: LiveSession) -> None:
+    def start_trial_at(self, t: float, s: LiveSession) -> None:
+        """Start the segment's next trial at session time ``t`` [s] (stored, published)."""
         target_index = self.step.target_indices[self.pos]
         self._trial_t0 = t
         self.task_clock.new_trial()
@@ -255,12 +225,13 @@ class Trials(Activity):
             "condition": self.step.block_kind,
             "target_index": target_index,
             "target_rad": self.config.targets_rad[target_index],
-            "target_width_rad": self._width_rad,
+            "target_width_rad": self.width_rad,
         }
         store_trial_start(s, self.step, self.trial_index, t, payload)
         publish_trial_start(s, self.step, self.trial_index, t, events, payload)
 
-    def _events(self, events: Sequence[TaskEvent], t: float, s: LiveSession) -> None:
+    def task_events(self, events: Sequence[TaskEvent], t: float, s: LiveSession) -> None:
+        """Store and publish the running trial's events; an outcome ends the trial."""
         for ev in events:
             rec = self._emit_task_event(ev, t, s)
             if isinstance(ev, _OUTCOME_EVENTS):
@@ -298,7 +269,7 @@ class Trials(Activity):
     ) -> None:
         store_trial_end(
             s, self.step, self.trial_index, outcome, start_t_s=self._trial_t0, end_t_s=t,
-            target_rad=self.config.targets_rad[target_index], target_width_rad=self._width_rad,
+            target_rad=self.config.targets_rad[target_index], target_width_rad=self.width_rad,
             measures=measures,
         )  # fmt: skip
 
@@ -312,7 +283,8 @@ class Trials(Activity):
         measures = {"reason": reason, **self.task_clock.record()}
         self._store_trial(t, s, "aborted", self.step.target_indices[self.pos], measures)
 
-    def _finish(self, t: float, s: LiveSession) -> None:
+    def finish_segment(self, t: float, s: LiveSession) -> None:
+        """Every trial of the segment is done (at ``t`` [s])."""
         self.done, self.outcome = True, "completed"
         record_segment_end(s, self.step, t, self.results)
 

@@ -46,6 +46,26 @@ class RowBuffer:
         r.fill(np.nan)
         return r
 
+    def reserve(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Views of the next ``m = min(n, free)`` rows to fill as a block: ``t_s`` (m,)
+        and ``rows`` (m, columns), NOT pre-filled (the writer sets every column), then
+        ``commit(k)`` keeps the first k. Flushes first when the buffer is full and rows
+        are wanted, exactly where ``row`` would, so the batches the sink gets are the
+        same as row by row. ``n`` = 0 flushes nothing and returns empty views."""
+        if n > 0 and self._n == self._flush_rows:
+            self.flush()
+        i = self._n
+        m = min(n, self._flush_rows - i)
+        return self._t[i : i + m], self._rows[i : i + m]
+
+    def commit(self, k: int) -> None:
+        """Keep the first ``k`` rows of the last ``reserve`` (their ``t_s`` and columns
+        written by the caller)."""
+        if not 0 <= k <= self._flush_rows - self._n:
+            raise ValueError(f"RowBuffer.commit: {k} rows, {self._flush_rows - self._n} free")
+        self._n += k
+        self.rows_total += k
+
     def flush(self) -> None:
         """Hand the buffered rows to the sink (nothing if empty)."""
         n = self._n

@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from server.intent.stretch import SIGNAL_COLUMNS
 from server.runtime._streams import PHASE_CODES
 from server.task import Phase
 
@@ -70,3 +71,27 @@ def fill_state_row(
     r[idx["trial_index"]] = st.trial if st.active else -1
     r[idx["phase"]] = PHASE_CODES.get(str(st.phase), -1)
     r[idx["tick_compute_s"]] = compute_s
+
+
+def state_row_template(
+    n_cols: int,
+    idx: dict[str, int],
+    sig: Any,
+    st: Any,
+    tau_ext_nm: float,
+    u: tuple[float, float],
+    width_rad: float,
+    block_index: int,
+    compute_s: float,
+) -> np.ndarray:
+    """A row (n_cols,) as ``fill_state_row`` fills a fresh one: the block writer's
+    template (a stretch writes its steps' signals over it, ``server.intent.stretch``)."""
+    r = np.full(n_cols, np.nan)
+    fill_state_row(r, idx, sig, st, tau_ext_nm, u, width_rad, block_index, compute_s)
+    return r
+
+
+def signal_columns(idx: dict[str, int]) -> np.ndarray:
+    """The row columns (N_SIG,) int64 of the step signals, in ``server.intent.stretch``'s
+    S_* order."""
+    return np.array([idx[name] for name in SIGNAL_COLUMNS], dtype=np.int64)

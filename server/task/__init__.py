@@ -63,6 +63,7 @@ from ._plan import (
     TrialsStep,
     make_plan,
 )
+from ._quiet import QuietPlan, quiet_advance, quiet_plan
 from ._reaching import Phase, ReachState, abort_trial, reaching_step, start_trial
 from ._reaching_config import CONTACT_EPS_PX, TIME_EPS_S, ReachingConfig
 from ._reaching_task import ReachingTask
@@ -92,6 +93,7 @@ __all__ = [
     "PlanStep",
     "ProtocolPlan",
     "QuestionnaireStep",
+    "QuietPlan",
     "ReachEvent",
     "ReachState",
     "ReachingConfig",
@@ -127,6 +129,8 @@ __all__ = [
     "make_plan",
     "make_repetitions",
     "make_schedule",
+    "quiet_advance",
+    "quiet_plan",
     "reaching_config",
     "reaching_step",
     "start_trial",

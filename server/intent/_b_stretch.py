@@ -1,0 +1,93 @@
+"""Method B over a stretch of quiet steps: ``b_step``'s arithmetic n times, compiled.
+
+The trial loop's fast path (``BController.run_stretch``). The step is ``b_step``'s: the
+PD law with gravity compensation at the held q_r and the plant's semi-implicit Euler
+step, the same ``register_jitable`` functions in the same order, so the same numbers
+(``tests/intent/test_b_stretch.py`` compares them bit for bit). See
+``server.intent.stretch`` for ``watch``, ``cols`` and the returned ``(k, status)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from server.control import pd_torque_nm
+from server.dynamics import gravity_torque_nm, plant_step_scalar
+
+from .stretch import (
+    BAIL,
+    DONE,
+    N_SIG,
+    N_SIG_NO_ACTIVATIONS,
+    S_D,
+    S_DQ_F,
+    S_DQ_R,
+    S_K,
+    S_Q_F,
+    S_Q_R,
+    S_TAU_EXT,
+    S_TAU_F,
+    S_TAU_R,
+    STOP,
+    W_STOP_LAST,
+    stretch_stop,
+    stretch_torque_nm,
+    write_stretch_row,
+)
+
+# x: B's numeric state in and out (q_r [rad], dq_r [rad/s], q_f [rad], dq_f [rad/s]).
+X_Q_R = 0
+X_DQ_R = 1
+X_Q_F = 2
+X_DQ_F = 3
+N_X = 4
+# out: the last step's torques [N·m] (tau_f, tau_ext).
+OUT_TAU_F = 0
+OUT_TAU_EXT = 1
+N_OUT_B = 2
+
+
+@njit(cache=True, nogil=True)
+def run_b_stretch(x, out, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, field, rows,
+                  template, cols):  # fmt: skip
+    """Up to ``n`` steps of ``x`` (N_X,) in place under the gains (K [N·m/rad], D
+    [N·m·s/rad]), ``dt_s`` [s] and the joint's coefficient vector ``cv``; ``out``
+    (N_OUT_B,) the last step's torques. Rows into ``rows``. Returns (k, status).
+
+    The per-step path runs B in Python, where ``math.sin`` of an infinite angle raises
+    (a controller fault there): a non-finite state is left to it (BAIL)."""
+    sig = np.empty(N_SIG)
+    stop_last = watch[W_STOP_LAST] != 0.0
+    q_r = x[X_Q_R]
+    dq_r = x[X_DQ_R]
+    for j in range(n):
+        q_f = x[X_Q_F]
+        dq_f = x[X_DQ_F]
+        if not (math.isfinite(q_r) and math.isfinite(dq_r) and math.isfinite(q_f)
+                and math.isfinite(dq_f) and math.isfinite(q_f_prev)):  # fmt: skip
+            return j, BAIL
+        tau = stretch_torque_nm(q_f_prev, watch, field)
+        g_r = gravity_torque_nm(q_r, cv)
+        tau_f = pd_torque_nm(q_r, dq_r, q_f, dq_f, k_nm_rad, d_nm_s_rad, g_r)
+        q_f1, dq_f1, _ = plant_step_scalar(q_f, dq_f, tau_f, tau, dt_s, cv)
+        x[X_Q_F] = q_f1
+        x[X_DQ_F] = dq_f1
+        out[OUT_TAU_F] = tau_f
+        out[OUT_TAU_EXT] = tau
+        if stretch_stop(q_f1, tau, watch) or (stop_last and j == n - 1):
+            return j + 1, STOP
+        sig[S_Q_R] = q_r
+        sig[S_DQ_R] = dq_r
+        sig[S_Q_F] = q_f1
+        sig[S_DQ_F] = dq_f1
+        sig[S_TAU_R] = 0.0
+        sig[S_TAU_F] = tau_f
+        sig[S_TAU_EXT] = tau
+        sig[S_K] = k_nm_rad
+        sig[S_D] = d_nm_s_rad
+        write_stretch_row(rows, j, template, cols, sig, N_SIG_NO_ACTIVATIONS)
+        q_f_prev = q_f1
+    return n, DONE

@@ -1,0 +1,70 @@
+"""Method M over a stretch of quiet steps: ``step_m`` n times in one compiled call.
+
+The trial loop's fast path (``MController.run_stretch``): per step the force field at
+the previous step's q_f, ``step_m`` (the same compiled step ``MController.step`` runs,
+so the same numbers), the stop rule of ``server.intent.stretch`` and one ``state`` row
+written into the caller's block. See ``server.intent.stretch`` for ``watch``, ``cols``
+and the returned ``(k, status)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from server.intent.stretch import (
+    DONE,
+    N_SIG,
+    S_A_EXT,
+    S_A_FLEX,
+    S_D,
+    S_DQ_F,
+    S_DQ_R,
+    S_K,
+    S_Q_F,
+    S_Q_R,
+    S_TAU_EXT,
+    S_TAU_F,
+    S_TAU_R,
+    STOP,
+    W_STOP_LAST,
+    stretch_stop,
+    stretch_torque_nm,
+    write_stretch_row,
+)
+
+from ._layout import O_A, O_D, O_K, O_TAU_F, O_TAU_R, ST_DQ_F, ST_DQ_R, ST_Q_F, ST_Q_R
+from ._m_kernel import step_m
+
+
+@njit(cache=True, nogil=True)
+def run_m_stretch(st, c0, c1, p, geom, act, joint, lim, opts, delay, out, n, q_f_prev, watch,
+                  field, rows, template, cols):  # fmt: skip
+    """Up to ``n`` steps of ``st`` in place (``out``: the last step's signals, N_OUT);
+    ``q_f_prev`` [rad]: the cursor the first step's field sees. Rows into ``rows``
+    (>= n - stop-last, c). Returns (k, status) (``server.intent.stretch``).
+
+    M's compiled step never raises, so a stretch never bails: a non-finite state is
+    stepped as the per-step path steps it, and the task's stop catches its cursor."""
+    sig = np.empty(N_SIG)
+    stop_last = watch[W_STOP_LAST] != 0.0
+    for j in range(n):
+        tau = stretch_torque_nm(q_f_prev, watch, field)
+        step_m(st, tau, c0, c1, p, geom, act, joint, lim, opts, delay, out)
+        q_f = st[ST_Q_F]
+        if stretch_stop(q_f, tau, watch) or (stop_last and j == n - 1):
+            return j + 1, STOP
+        sig[S_Q_R] = st[ST_Q_R]
+        sig[S_DQ_R] = st[ST_DQ_R]
+        sig[S_Q_F] = q_f
+        sig[S_DQ_F] = st[ST_DQ_F]
+        sig[S_TAU_R] = out[O_TAU_R]
+        sig[S_TAU_F] = out[O_TAU_F]
+        sig[S_TAU_EXT] = tau
+        sig[S_K] = out[O_K]
+        sig[S_D] = out[O_D]
+        sig[S_A_EXT] = out[O_A]
+        sig[S_A_FLEX] = out[O_A + 1]
+        write_stretch_row(rows, j, template, cols, sig, N_SIG)
+        q_f_prev = q_f
+    return n, DONE

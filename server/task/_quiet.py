@@ -1,0 +1,98 @@
+"""Quiet steps of a reaching trial: where ``reaching_step`` would only move the clock.
+
+For a fast loop (``server.runtime._trial_stretch``) that steps the controller in
+compiled code and calls the task only where it matters. ``quiet_plan`` says, for an
+active trial and the task times of the next steps, how many leading steps no time rule
+fires at (timeout, dwell, rest, start hold, forced rest, or a time the task refuses),
+and which cursor window and field state keep a step quiet. A step that is quiet by
+time, whose cursor is finite and on the plan's side of the window and whose field
+state is the plan's, gives no event, and the state ``reaching_step`` returns equals
+``quiet_advance(state, t_s)`` (``tests/task/test_quiet.py`` checks this against
+``reaching_step`` itself). The window is given as the task writes it, so that the
+caller evaluates the same expression: inside = ``abs(cursor - centre) * scale <= limit``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._reaching import Phase, ReachState, _at
+from ._reaching_config import CONTACT_EPS_PX, TIME_EPS_S, ReachingConfig
+
+__all__ = ["QuietPlan", "quiet_advance", "quiet_plan"]
+
+
+@dataclass(frozen=True, slots=True)
+class QuietPlan:
+    """How the next steps of an active trial stay quiet.
+
+    ``n_steps``: leading steps at which no time rule fires (the step after them, if
+    any, must go through ``reaching_step``). ``window``: whether a cursor window
+    matters; inside = ``abs(cursor_rad - centre_rad) * scale <= limit`` (scale 1 and a
+    limit in rad at the start, px/rad and px at the target); ``inside``: its value on
+    quiet steps. ``watch_field``: whether the field's state matters; ``field_on``: its
+    value (tau_ext != 0) on quiet steps.
+    """
+
+    n_steps: int
+    window: bool
+    centre_rad: float
+    scale: float
+    limit: float
+    inside: bool
+    watch_field: bool
+    field_on: bool
+
+
+def quiet_plan(
+    state: ReachState, config: ReachingConfig, t_s: NDArray[np.float64]
+) -> QuietPlan | None:
+    """The plan for the steps at task times ``t_s`` (n,) [s] from ``state``; None when
+    the next step cannot be quiet whatever the cursor does (no active trial, or the
+    rest's first step without a start tolerance, which sets ``t_at_start_s``)."""
+    phase = state.phase
+    cfg = config
+    if phase is Phase.REST:
+        tol = cfg.start_tolerance_rad
+        t_at = state.t_at_start_s
+        if tol is None and t_at is None:
+            return None
+        in_rest = t_s - state.t_trial_start_s
+        fire = in_rest >= cfg.rest_s - TIME_EPS_S
+        if tol is not None:  # held = True without a tolerance
+            if t_at is None:
+                held = np.zeros(len(t_s), dtype=bool)
+            else:
+                held = t_s - t_at >= cfg.start_hold_s - TIME_EPS_S
+            if cfg.rest_max_s is not None:
+                held |= in_rest >= cfg.rest_max_s - TIME_EPS_S  # forced
+            fire &= held
+        window = tol is not None
+        plan = (window, cfg.start_rad, 1.0, tol if tol is not None else 0.0, t_at is not None)
+        field = (False, False)
+    elif phase is Phase.REACHING or phase is Phase.IN_TARGET:
+        assert state.t_shown_s is not None
+        fire = t_s - state.t_shown_s >= cfg.timeout_s - TIME_EPS_S
+        if phase is Phase.IN_TARGET:
+            assert state.t_entered_s is not None
+            fire |= np.maximum(0.0, t_s - state.t_entered_s) >= cfg.dwell_s - TIME_EPS_S
+        limit = cfg.contact_distance_px + CONTACT_EPS_PX
+        plan = (True, state.target_rad, cfg.px_per_rad, limit, phase is Phase.IN_TARGET)
+        field = (True, state.field_on)
+    else:
+        return None
+    # A time the task refuses (not finite, or before the last step's) is its to refuse.
+    fire |= ~np.isfinite(t_s)
+    if len(t_s):
+        fire[0] |= t_s[0] < state.t_last_s
+        fire[1:] |= t_s[1:] < t_s[:-1]
+    n = int(np.argmax(fire)) if fire.any() else len(t_s)
+    return QuietPlan(n, *plan, *field)
+
+
+def quiet_advance(state: ReachState, t_s: float) -> ReachState:
+    """The state after quiet steps up to task time ``t_s`` [s]: only the clock moves."""
+    return _at(state, t_s)
