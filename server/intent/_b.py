@@ -18,7 +18,17 @@ from numpy.typing import NDArray
 from server.control import FilteredDerivative, PdGains, pd_torque_nm
 from server.dynamics import JointCoefficients, gravity_torque_nm, plant_step_scalar
 
-from ._b_stretch import N_OUT_B, OUT_TAU_EXT, OUT_TAU_F, X_DQ_F, X_Q_F, run_b_stretch
+from ._b_stretch import (
+    N_OUT_B,
+    N_X,
+    OUT_TAU_EXT,
+    OUT_TAU_F,
+    X_DQ_F,
+    X_DQ_R,
+    X_Q_F,
+    X_Q_R,
+    run_b_stretch,
+)
 from ._mlp import MlpWeights
 from ._signals import StepSignals
 
@@ -112,6 +122,8 @@ class BController:
         self.dt_s = model.dt_s
         self.state = b_initial_state(model, q0_rad)
         self._out = np.zeros(N_OUT_B)  # the last stretch's step torques (tau_f, tau_ext)
+        self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
+        self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad)  # what b_step uses
 
     def reset(self, q0_rad: float = 0.0) -> None:
         self.state = b_initial_state(self.model, q0_rad)
@@ -136,9 +148,11 @@ class BController:
         """Up to ``n`` quiet steps in one compiled call, their ``state`` rows written into
         ``rows`` (see ``server.intent.stretch``): the same steps as ``n`` calls of
         ``step``. Returns (k steps, status, the last step's signals or None)."""
-        st, m = self.state, self.model
-        x = np.array([st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s])
-        k_b, d_b = m.gains.k_b_nm_rad, m.d_b_nm_s_rad
+        st, m, x = self.state, self.model, self._x
+        x[X_Q_R], x[X_DQ_R], x[X_Q_F], x[X_DQ_F] = (
+            st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
+        )  # fmt: skip
+        k_b, d_b = self._gains
         k, status = run_b_stretch(x, self._out, k_b, d_b, m.dt_s, m.joint.vector, n,
                                   q_f_prev_rad, watch, field, rows, template, cols)  # fmt: skip
         if not k:

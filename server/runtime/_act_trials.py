@@ -127,6 +127,7 @@ class Trials(Activity):
         )
         self.watch = np.zeros(N_WATCH)  # the stretch's watch vector (server.intent.stretch)
         self.signal_cols = np.zeros(0, dtype=np.int64)
+        self.stretch_template: tuple[Any, np.ndarray] | None = None  # (key, row)
 
     @property
     def trial_index(self) -> int:

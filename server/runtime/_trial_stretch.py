@@ -120,7 +120,7 @@ def stretch_steps(
         w[W_USE_FIELD] = fv is not None and st.target_visible
         w[W_TARGET_RAD] = st.target_rad
         w[W_START_RAD] = tr.config.start_rad
-        template = _template(tr, s, tr.tau_ext_nm) if len(rows) else _NO_FIELD
+        template = _stretch_template(tr, s) if len(rows) else _NO_FIELD
         k, status, sig = ctrl.run_stretch(
             want,
             float(tr.sig.q_f_rad),
@@ -161,6 +161,23 @@ def _held_rows(tr: Trials, s: LiveSession, times: NDArray[np.float64]) -> None:
         t_blk[:] = times[i : i + m]
         buf.commit(m)
         i += m
+
+
+def _stretch_template(tr: Trials, s: LiveSession) -> NDArray[np.float64]:
+    """The stretch's row template (the signals are written over it): rebuilt when the
+    task's phase, trial or target changes, else only its excitations and the tick's
+    compute time are set again (the rest of a row is the same from stretch to stretch)."""
+    st = tr.task.state
+    key = (st.phase, st.trial, st.target_rad)
+    cached = tr.stretch_template
+    if cached is None or cached[0] != key:
+        cached = tr.stretch_template = (key, _template(tr, s, tr.tau_ext_nm))
+        return cached[1]
+    row, idx = cached[1], tr.row_index
+    row[idx["u_flex"]] = tr.u[0]  # what fill_state_row writes there
+    row[idx["u_ext"]] = tr.u[1]
+    row[idx["tick_compute_s"]] = s.last_tick_compute_s
+    return row
 
 
 def _template(tr: Trials, s: LiveSession, tau_ext_nm: float) -> NDArray[np.float64]:

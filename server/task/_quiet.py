@@ -14,7 +14,9 @@ caller evaluates the same expression: inside = ``abs(cursor - centre) * scale <=
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,37 +62,57 @@ def quiet_plan(
         t_at = state.t_at_start_s
         if tol is None and t_at is None:
             return None
-        in_rest = t_s - state.t_trial_start_s
-        fire = in_rest >= cfg.rest_s - TIME_EPS_S
-        if tol is not None:  # held = True without a tolerance
-            if t_at is None:
-                held = np.zeros(len(t_s), dtype=bool)
-            else:
-                held = t_s - t_at >= cfg.start_hold_s - TIME_EPS_S
-            if cfg.rest_max_s is not None:
-                held |= in_rest >= cfg.rest_max_s - TIME_EPS_S  # forced
-            fire &= held
-        window = tol is not None
-        plan = (window, cfg.start_rad, 1.0, tol if tol is not None else 0.0, t_at is not None)
-        field = (False, False)
+        window = (tol is not None, cfg.start_rad, 1.0, tol if tol is not None else 0.0)
+        plan = (*window, t_at is not None, False, False)
     elif phase is Phase.REACHING or phase is Phase.IN_TARGET:
-        assert state.t_shown_s is not None
-        fire = t_s - state.t_shown_s >= cfg.timeout_s - TIME_EPS_S
-        if phase is Phase.IN_TARGET:
-            assert state.t_entered_s is not None
-            fire |= np.maximum(0.0, t_s - state.t_entered_s) >= cfg.dwell_s - TIME_EPS_S
         limit = cfg.contact_distance_px + CONTACT_EPS_PX
-        plan = (True, state.target_rad, cfg.px_per_rad, limit, phase is Phase.IN_TARGET)
-        field = (True, state.field_on)
+        inside = phase is Phase.IN_TARGET
+        plan = (True, state.target_rad, cfg.px_per_rad, limit, inside, True, state.field_on)
     else:
         return None
+    n = len(t_s)
+    # Every time rule is monotone in t (a constant subtracted, then compared): for times
+    # in order from the last step's on, none fires before the last one if none fires
+    # there. That is the common case and costs one comparison per rule.
+    if (
+        n
+        and t_s[0] >= state.t_last_s
+        and math.isfinite(t_s[0])
+        and math.isfinite(t_s[-1])
+        and (n == 1 or bool((t_s[1:] >= t_s[:-1]).all()))
+        and not _fires(state, cfg, float(t_s[-1]))
+    ):
+        return QuietPlan(n, *plan)
+    fire = np.asarray(_fires(state, cfg, t_s), dtype=bool) | np.zeros(n, dtype=bool)
     # A time the task refuses (not finite, or before the last step's) is its to refuse.
     fire |= ~np.isfinite(t_s)
-    if len(t_s):
+    if n:
         fire[0] |= t_s[0] < state.t_last_s
         fire[1:] |= t_s[1:] < t_s[:-1]
-    n = int(np.argmax(fire)) if fire.any() else len(t_s)
-    return QuietPlan(n, *plan, *field)
+    return QuietPlan(int(np.argmax(fire)) if fire.any() else n, *plan)
+
+
+def _fires(state: ReachState, cfg: ReachingConfig, t_s: Any) -> Any:
+    """Whether a time rule fires at task time(s) ``t_s`` (a float or an (n,) array),
+    the cursor conditions unchanged: the rest's end (held at the start, or forced), the
+    dwell's completion, the timeout. The task's own expressions, elementwise."""
+    if state.phase is Phase.REST:
+        tol = cfg.start_tolerance_rad
+        t_at = state.t_at_start_s
+        in_rest = t_s - state.t_trial_start_s
+        fire = in_rest >= cfg.rest_s - TIME_EPS_S
+        if tol is None:  # always held
+            return fire
+        held: Any = False if t_at is None else t_s - t_at >= cfg.start_hold_s - TIME_EPS_S
+        if cfg.rest_max_s is not None:
+            held = held | (in_rest >= cfg.rest_max_s - TIME_EPS_S)  # forced
+        return fire & held
+    assert state.t_shown_s is not None
+    fire = t_s - state.t_shown_s >= cfg.timeout_s - TIME_EPS_S
+    if state.phase is Phase.IN_TARGET:
+        assert state.t_entered_s is not None
+        fire = fire | (np.maximum(0.0, t_s - state.t_entered_s) >= cfg.dwell_s - TIME_EPS_S)
+    return fire
 
 
 def quiet_advance(state: ReachState, t_s: float) -> ReachState:
