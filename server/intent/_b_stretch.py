@@ -5,6 +5,11 @@ PD law with gravity compensation at the held q_r and the plant's semi-implicit E
 step, the same ``register_jitable`` functions in the same order, so the same numbers
 (``tests/intent/test_b_stretch.py`` compares them bit for bit). See
 ``server.intent.stretch`` for ``watch``, ``cols`` and the returned ``(k, status)``.
+
+Numba's on-disk cache (``cache=True``) is keyed by this file only: after a change to
+what it compiles in (``server.intent.stretch``, the PD law, the plant, gravity), delete
+``server/intent/__pycache__/_b_stretch.*.nb[ci]`` (``tests/intent/test_b_stretch.py``
+fails while the stretch and ``b_step`` disagree).
 """
 
 from __future__ import annotations

@@ -5,6 +5,11 @@ the previous step's q_f, ``step_m`` (the same compiled step ``MController.step``
 so the same numbers), the stop rule of ``server.intent.stretch`` and one ``state`` row
 written into the caller's block. See ``server.intent.stretch`` for ``watch``, ``cols``
 and the returned ``(k, status)``.
+
+Numba's on-disk cache (``cache=True``) is keyed by this file only: after a change to
+what it compiles in (``step_m`` and ``_layout``, ``server.intent.stretch``, the field),
+delete ``server/kernels/__pycache__/_m_stretch.*.nb[ci]`` (``tests/kernels/
+test_m_stretch.py`` fails while the stretch and ``MController.step`` disagree).
 """
 
 from __future__ import annotations
