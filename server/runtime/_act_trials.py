@@ -178,7 +178,11 @@ class Trials(Activity):
             last = ctx.rows_norm[-1]
             self.u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
         self._virtual_participant(ctx.t_s, s)
-        self._watch_source(ctx.t_s, s)
+        # At the tick's first step, before any of its steps: a pause or resume at the
+        # tick's end would put the task clock ahead of the steps still to run (the task
+        # then refused them as "t_s went backwards" and the tick's rows were lost).
+        steps = ctx.step_t_s
+        self._watch_source(float(steps[0]) if steps.shape[0] else ctx.t_s, s)
         if self.stretches and self._stretcher is not None:
             stretch_steps(self, s, self._stretcher, ctx.step_t_s)
         else:

@@ -7,6 +7,8 @@ Fake clock."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from server.runtime import Role
 from tests.runtime.conftest import Rig
 
@@ -52,6 +54,14 @@ def test_a_socket_dropped_mid_trial_pauses_the_block_and_repeats_the_trial(rig) 
     rig.runner.session.writer.flush()
     rows = rig.runner.session.store.trials()
     assert [(r.trial_index, r.outcome) for r in rows][:1] == [(0, "aborted")]
+    # The return of the source must not cost a tick: the pause and the resume are at the
+    # tick's first step, so the task never sees a time before its last one (it raised
+    # "t_s went backwards" there, an activity fault, and that tick's rows were lost).
+    assert "activity" not in rig.runner.session.faults.counts()
+    rig.runner.session.flush_rows()
+    rig.runner.session.writer.flush()
+    t, _ = rig.runner.session.store.read_stream("state")
+    assert np.allclose(np.diff(t), rig.engine.config.step_s)  # every 1 ms step stored
 
 
 def test_a_clinicians_pause_is_not_ended_by_the_source(rig) -> None:
