@@ -19,12 +19,8 @@ import numpy as np
 from numba import njit
 from numba.extending import register_jitable
 
-from . import _muscle
 from ._individual import Individual, Muscle
-from ._jit_cache import drop_stale_cache
 from ._muscle import activation_step, f_length, f_passive, f_velocity, srs_step
-
-drop_stale_cache(__file__, _muscle.__file__)  # run_jit and step_jit inline _muscle
 
 MIN_FV_MODEL = 0.2  # the inverse model never divides by a near-zero f_V
 

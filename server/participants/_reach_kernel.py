@@ -24,8 +24,6 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from . import _kernel, _muscle, _policy_kernel
-from ._jit_cache import drop_stale_cache
 from ._kernel import S_Q, S_Q_URD, S_U_EXT, S_U_FLEX, body_step
 from ._policy_kernel import (
     MAX_DRAWS_PER_TICK,
@@ -38,8 +36,6 @@ from ._policy_kernel import (
     policy_observe,
     sub_at,
 )
-
-drop_stale_cache(__file__, _kernel.__file__, _muscle.__file__, _policy_kernel.__file__)
 
 STATUS_DONE, STATUS_BODY_NOISE, STATUS_MOCAP_NOISE, STATUS_NORMALS, STATUS_RING = 0, 1, 2, 3, 4
 
