@@ -1,7 +1,7 @@
 """Framework step costs: latency of one trial, throughput of the training's batched use.
 
     impedance-lab bench kernel [--seconds 60] [--readable-seconds 6] [--trials 18]
-                               [--trial-seconds 8]
+                               [--trial-seconds 8] [--steps-ms 1,4,5,8,10]
 
 - latency: ``simulate_batch`` on one 60 s input at 1 kHz, ns per step (best of
   ``--repeat`` runs after compilation), against the readable ``simulate`` on a prefix;
@@ -10,6 +10,11 @@
   trial-step: the sequential kernel (``cost_batch``, one trial after the other) on one
   thread, and split into 2 groups on 2 threads (as ``MObjective`` does). Wall and CPU
   (process) time are printed: on a shared machine the CPU time is the fairer figure.
+  These figures are per 1 ms step: a trial-step is a trial-ms;
+- throughput at the training steps ``--steps-ms`` (``[training.m] step_ms``, the
+  framework of ``server.training.training_config``): the same 2-group use, in ns per
+  simulated trial-ms (what a training evaluation costs per ms of recorded trial) and
+  per step of that size, against 1 ms. A coarser step changes the answer (docs/kernels.md);
   The candidates tried and rejected for the training (lock-step trials, ``prange``,
   fastmath) and their figures are in docs/kernels.md.
   Goals (issues 2 and 16): ratio >= 100x, <= 300 ns per trial-step.
@@ -54,6 +59,32 @@ def _best(fn, repeat: int) -> tuple[float, float]:
     return bw, bc
 
 
+def _steps_table(args, model, groups, pool, trial_ms: int) -> None:
+    """The 2-group cost at each training step: ns per simulated trial-ms and per step."""
+    from server.intent import build_m_model
+    from server.kernels import cost_batch, steps_per_feature_row
+    from server.training import training_config
+
+    print(f"throughput at the training steps (2 groups on 2 threads, {trial_ms} trial-ms):")
+    ref = None
+    for step in (float(v) for v in args.steps_ms.split(",")):
+        m = model if step == 1.0 else build_m_model(training_config(model.config, step))
+        spr = steps_per_feature_row(m)
+
+        def fn(m=m):
+            return list(pool.map(lambda g: cost_batch(m, g[0], g[1], g[2]), groups))
+
+        fn()
+        w, c = _best(fn, max(2, args.repeat // 2))
+        ref = ref or c
+        n_steps = trial_ms * spr // 40
+        print(
+            f"  step {step:4g} ms ({spr:2d} per 40 ms row): {w / trial_ms * 1e9:7.1f} ns wall, "
+            f"{c / trial_ms * 1e9:7.1f} ns CPU per simulated trial-ms; "
+            f"{c / n_steps * 1e9:6.0f} ns CPU per step; CPU x{ref / c:4.1f} against 1 ms"
+        )
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="impedance-lab bench kernel")
     ap.add_argument("--seconds", type=float, default=60.0)
@@ -61,6 +92,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--trials", type=int, default=18)
     ap.add_argument("--trial-seconds", type=float, default=8.0)
+    ap.add_argument("--steps-ms", default="1,4,5,8,10", help="training steps to compare [ms]")
     args = ap.parse_args(argv)
 
     import os
@@ -117,6 +149,7 @@ def main(argv: list[str]) -> int:
             f"  {name:48s} {ns_w:8.1f} ns/trial-step wall, {ns_c:8.1f} CPU, "
             f"{w * 1e3:7.1f} ms/evaluation, {base / ns_w:4.1f}x"
         )
+    _steps_table(args, model, groups, pool, steps)
     pool.shutdown()
     ok = r_ns / k_ns >= 100 and best_ns <= 300
     print(

@@ -1,17 +1,27 @@
-"""Training method M: the whole simulated annealing on the default dataset.
+"""Training method M: the whole simulated annealing on the default dataset, with the
+protocol's settings.
 
-    impedance-lab bench train [--dataset DIR] [--evaluations 5000] [--threads 2]
-                              [--preset default|paper] [--readable-rows 50] [--out M.json]
+    impedance-lab bench train [--dataset DIR] [--protocol protocols/paper.toml]
+                              [--evaluations N] [--step-ms MS] [--seed S] [--threads 2]
+                              [--preset default|paper] [--start FILE|default|random]
+                              [--readable-rows 50] [--out M.json]
 
 Default dataset: ``synthesize_dataset(seed=0, profile="able")`` (the same as
-``impedance-lab dataset synth --seed 0``) in a temporary folder. Prints the kernel's
-cost per evaluation (1 and N threads), the ratio against the readable framework
-(``server.intent.simulate``) over 20 evaluations on a slice of ``--readable-rows``
-feature rows of the first training trial (the readable step runs at ~10^4 steps/s,
-so 20 whole-training-set evaluations would take minutes), then the whole training
-with its wall and CPU time, evaluations per second and where the time goes.
-Goal (issues 5, 16): the paper's 5000 evaluations in under 60 s wall on a 2-core
-machine; a smaller ``--evaluations`` run is projected to 5000. Headline last.
+``impedance-lab dataset synth --seed 0``) in a temporary folder. Settings: the
+protocol's ``[training.m]`` (``training_settings``: budget, schedule, seed, start,
+training step ``step_ms``); the options override them. ``--step-ms`` runs that step
+AND the protocol's default step in the same run, the default first, and prints them
+side by side.
+
+Printed per step: the kernel's cost per evaluation at that step (1 and N threads,
+CPU ns per simulated trial-ms: a 40 ms feature row is 40 ms of trial whatever the
+step), then the whole training with its wall and CPU time, evaluations per second,
+the validation RMSE of q_f at the model's 1 ms (what the live loop runs) and at the
+training step. Once: the ratio against the readable framework
+(``server.intent.simulate``) on a slice of ``--readable-rows`` feature rows of the
+first training trial (the readable step runs at ~10^4 steps/s). Goal (issues 5, 16):
+the paper's 5000 evaluations in under 60 s wall on a 2-core machine; a smaller
+``--evaluations`` run is projected to 5000. Headline last.
 """
 
 from __future__ import annotations
@@ -21,6 +31,9 @@ import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
+
+GOAL_S, PAPER_EVALUATIONS = 60.0, 5000
 
 
 def _dataset(path: str | None) -> Path:
@@ -33,84 +46,58 @@ def _dataset(path: str | None) -> Path:
     return out
 
 
-def main(argv: list[str]) -> int:
-    ap = argparse.ArgumentParser(prog="impedance-lab bench train")
-    ap.add_argument("--dataset", help="dataset folder (default: synthesise able, seed 0)")
-    ap.add_argument("--evaluations", type=int, default=5000)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--restarts", type=int, default=1)
-    ap.add_argument("--preset", default="default")
-    ap.add_argument("--readable-rows", type=int, default=50)
-    ap.add_argument("--readable-evaluations", type=int, default=20)
-    ap.add_argument("--bounds", default="protocols/mtu_bounds.toml")
-    ap.add_argument(
-        "--start",
-        default="protocols/mtu_start.toml",
-        help="where the annealing starts: a start file, an M model, 'default' or 'random'",
-    )
-    ap.add_argument("--out", help="also write the trained model JSON here")
-    args = ap.parse_args(argv)
+def _settings(args: argparse.Namespace) -> Any:
+    """MSettings from the protocol, with the command line's overrides."""
+    from server.protocol import load_protocol
+    from server.training import preset, start_option, training_settings
 
-    from server.intent import build_m_model, simulate
-    from server.kernels import simulate_batch
-    from server.protocol import load_bounds
-    from server.training import (
-        MObjective,
-        MSettings,
-        TextProgressBar,
-        load_dataset,
-        m_rows,
-        parameter_space,
-        preset,
-        start_option,
-        train_m,
+    proto = load_protocol(args.protocol)
+    ms = training_settings(proto, args.threads)[0]
+    anneal = ms.anneal if args.preset is None else preset(args.preset)
+    upd: dict[str, Any] = {"max_evaluations": args.evaluations or ms.anneal.max_evaluations}
+    upd["seed"] = ms.anneal.seed if args.seed is None else args.seed
+    start = ms.start
+    if args.start is not None:
+        upd["start"], start = start_option(args.start)
+    settings = ms.model_copy(
+        update={"anneal": anneal.model_copy(update=upd), "start": start, "restarts": args.restarts}
     )
+    return proto, settings
 
-    t0 = time.perf_counter()
-    folder = _dataset(args.dataset)
-    ds = load_dataset(folder)
-    print(f"dataset {folder}: loaded in {time.perf_counter() - t0:.1f} s, sha256 {ds.sha256[:12]}")
-    bounds = load_bounds(args.bounds)
-    kind, start = start_option(args.start)
-    settings = MSettings(
-        anneal=preset(args.preset).model_copy(
-            update={"max_evaluations": args.evaluations, "start": kind}
-        ),
-        threads=args.threads,
-        restarts=args.restarts,
-        start=start,
-    )
-    print(f"start: {args.start}")
-    model = build_m_model(settings.base)
-    space = parameter_space(bounds, settings.base)
-    rows = m_rows(ds, "train")
-    n_rows = int(rows.q_rad.shape[0])
-    steps = n_rows * 40
-    print(
-        f"training split: {len(rows.positions)} trials, {n_rows} feature rows, "
-        f"{steps * 1e-3:.1f} s simulated = {steps} steps of 1 ms per evaluation"
-    )
-    print(f"cores visible: {os.cpu_count()}; load average {os.getloadavg()[0]:.2f}")
 
-    x0 = space.from_p(model.p)
-    for th in sorted({1, args.threads}):
+def _kernel_cost(settings: Any, space: Any, rows: Any, threads: int, step_ms: float) -> None:
+    from server.intent import build_m_model
+    from server.training import MObjective, start_coordinates, training_config
+
+    model = build_m_model(training_config(settings.base, step_ms))
+    x = start_coordinates(settings.start, space, settings.base) if settings.start else None
+    x = space.from_p(model.p) if x is None else x
+    trial_ms = rows.q_rad.shape[0] * 40.0
+    for th in sorted({1, threads}):
         with MObjective(model, rows, space, threads=th) as f:
-            f(x0)  # compile or load the cache
+            f(x)  # compile or load the cache
             t1, c1 = time.perf_counter(), time.process_time()
             for _ in range(5):
-                f(x0)
+                f(x)
             w_eval = (time.perf_counter() - t1) / 5
             cpu = (time.process_time() - c1) / 5
+            steps = rows.q_rad.shape[0] * f.steps_per_row
         print(
-            f"cost at the default point, {th} thread(s): {w_eval * 1e3:8.1f} ms/evaluation "
-            f"wall, {cpu * 1e3:8.1f} ms CPU; {w_eval / steps * 1e9:5.0f} ns/trial-step wall, "
-            f"{cpu / steps * 1e9:5.0f} CPU"
+            f"  cost at the start point, step {step_ms:g} ms, {th} thread(s): "
+            f"{w_eval * 1e3:7.1f} ms/evaluation wall, {cpu * 1e3:7.1f} ms CPU; "
+            f"{cpu / trial_ms * 1e9:5.0f} ns CPU per simulated trial-ms "
+            f"({cpu / steps * 1e9:4.0f} per {step_ms:g} ms step)"
         )
 
-    e = rows.e[: args.readable_rows]
+
+def _readable_ratio(settings: Any, rows: Any, n_rows: int, k: int) -> float:
+    from server.intent import build_m_model, simulate
+    from server.kernels import simulate_batch
+
+    model = build_m_model(settings.base)
+    e = rows.e[:n_rows]
     q0 = float(rows.q_rad[0])
     simulate_batch(model, e[:2], 40, q0_rad=q0)
-    k = args.readable_evaluations
     t1 = time.perf_counter()
     for _ in range(k):
         simulate_batch(model, e, 40, q0_rad=q0)
@@ -119,73 +106,122 @@ def main(argv: list[str]) -> int:
     for _ in range(k):
         simulate(model, e, 40, q0_rad=q0)
     t_read = (time.perf_counter() - t1) / k
-    ratio = t_read / t_kernel
+    n = e.shape[0] * 40
     print(
-        f"readable vs kernel, {k} evaluations of {e.shape[0] * 40} steps: readable "
-        f"{t_read / (e.shape[0] * 40) * 1e9:.0f} ns/step, kernel "
-        f"{t_kernel / (e.shape[0] * 40) * 1e9:.0f} ns/step: ratio {ratio:.0f}x"
+        f"readable vs kernel at 1 ms, {k} evaluations of {n} steps: readable "
+        f"{t_read / n * 1e9:.0f} ns/step, kernel {t_kernel / n * 1e9:.0f} ns/step: ratio "
+        f"{t_read / t_kernel:.0f}x; a readable evaluation of the training split would take "
+        f"~{t_read / e.shape[0] * rows.q_rad.shape[0]:.0f} s"
     )
-    print(
-        f"  a readable evaluation of the training split would take "
-        f"~{t_read / e.shape[0] * n_rows:.0f} s"
-    )
+    return t_read / t_kernel
+
+
+def _train(ds: Any, proto: Any, settings: Any, out: str | None) -> dict[str, Any]:
+    from server.training import TextProgressBar, train_m, write_model
 
     t1, c1 = time.perf_counter(), time.process_time()
-    doc = train_m(ds, bounds, settings, progress=TextProgressBar())
+    doc = train_m(ds, proto.training.m.bounds, settings, progress=TextProgressBar())
     wall, cpu = time.perf_counter() - t1, time.process_time() - c1
-    if args.out:
-        from server.training import write_model
-
-        write_model(doc, args.out)
-        print(f"model: {args.out}")
+    if out:
+        write_model(doc, out)
+        print(f"model: {out}")
     n_eval = doc["optimiser"]["evaluations"]
     ev = doc["evaluation"]
-    print(f"load average after the training: {os.getloadavg()[0]:.2f}")
-    print(
-        f"training: {n_eval} evaluations in {wall:.1f} s wall ({cpu:.1f} s CPU): "
-        f"{n_eval / wall:.1f} evaluations/s; best cost {doc['history']['best_cost']:.4f} rad, "
-        f"validation RMSE q_f {ev['validation']['rmse_q_f_rad']:.4f} rad"
-    )
+    at = ev.get("at_training_step", ev)
     best = doc["history"]["costs"]
     marks = [k for k in (250, 500, 1000, 2000, 3000) if k < len(best)]
-    print(
-        "best training cost by evaluations: "
-        + ", ".join(f"{k}: {min(best[:k]):.4f}" for k in marks)
-        + f", {len(best)}: {min(best):.4f} rad (the annealing schedule does not depend on "
-        "the budget: a run with a smaller budget stops at these)"
+    by = [f"{k}: {min(best[:k]):.4f}" for k in marks] + [f"{len(best)}: {min(best):.4f} rad"]
+    print("  best training cost (at the training step) by evaluations: " + ", ".join(by))
+    return {
+        "step_ms": settings.step_ms,
+        "evaluations": n_eval,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "val_1ms": ev["validation"]["rmse_q_f_rad"],
+        "val_step": at["validation"]["rmse_q_f_rad"],
+        "train_1ms": ev["train"]["rmse_q_f_rad"],
+        "load": os.getloadavg()[0],
+    }
+
+
+def _line(r: dict[str, Any], cores: int) -> str:
+    n = r["evaluations"]
+    wall_p, cpu_p = r["wall_s"] * PAPER_EVALUATIONS / n, r["cpu_s"] * PAPER_EVALUATIONS / n
+    met = max(wall_p, cpu_p / cores) < GOAL_S
+    return (
+        f"step {r['step_ms']:g} ms: {n} evaluations in {r['wall_s']:.1f} s wall, "
+        f"{r['cpu_s']:.1f} s CPU, {n / r['wall_s']:.1f} evaluations/s wall "
+        f"({n / r['cpu_s']:.1f} per CPU-second); validation RMSE q_f at 1 ms "
+        f"{r['val_1ms']:.4f} rad (at the training step {r['val_step']:.4f}); "
+        f"{PAPER_EVALUATIONS} evaluations: ~{wall_p:.0f} s wall here, CPU / {cores} = "
+        f"~{cpu_p / cores:.0f} s on {cores} free cores "
+        f"(goal < {GOAL_S:.0f} s: {'met' if met else 'NOT met'}); "
+        f"load after {r['load']:.1f}"
     )
-    ns = wall / (n_eval * steps) * 1e9
-    print(
-        f"where the time goes: {n_eval} evaluations x {steps * 1e-3:.1f} s simulated x "
-        f"{ns:.0f} ns per 1 ms step (wall, {args.threads} threads) = {wall:.0f} s; CPU "
-        f"{cpu / (n_eval * steps) * 1e9:.0f} ns per trial-step (the whole process: "
-        "kernel, annealer, threads)"
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="impedance-lab bench train")
+    ap.add_argument("--dataset", help="dataset folder (default: synthesise able, seed 0)")
+    ap.add_argument("--protocol", default="protocols/paper.toml", help="[training.m] source")
+    ap.add_argument("--evaluations", type=int, help="default: the protocol's max_evaluations")
+    ap.add_argument(
+        "--step-ms",
+        type=float,
+        help="an alternative training step [ms]; the protocol's step runs beside it",
     )
-    # The goal (issue 16) is for the paper's 5000 evaluations; a smaller --evaluations
-    # run is projected at its measured rate. CPU / cores is the wall time the same work
-    # would take with both cores free (the shared machine's wall time is not).
-    goal, paper = 60.0, 5000
-    wall_p, cpu_p = wall * paper / n_eval, cpu * paper / n_eval
+    ap.add_argument("--seed", type=int, help="annealing seed (default: the protocol's)")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--restarts", type=int, default=1)
+    ap.add_argument("--preset", help="annealing preset (default: the protocol's schedule)")
+    ap.add_argument("--readable-rows", type=int, default=50)
+    ap.add_argument("--readable-evaluations", type=int, default=20)
+    ap.add_argument(
+        "--start", help="a start file, an M model, 'default' or 'random' (default: protocol's)"
+    )
+    ap.add_argument("--out", help="also write the (last) trained model JSON here")
+    args = ap.parse_args(argv)
+
+    from server.training import load_dataset, m_rows, parameter_space
+
+    t0 = time.perf_counter()
+    proto, settings = _settings(args)
+    folder = _dataset(args.dataset)
+    tr = proto.training
+    ds = load_dataset(folder, train_fraction=tr.train_fraction, split_seed=tr.split_seed)
+    print(f"dataset {folder}: loaded in {time.perf_counter() - t0:.1f} s, sha256 {ds.sha256[:12]}")
+    default_step = settings.step_ms
+    steps = [default_step] + ([args.step_ms] if args.step_ms not in (None, default_step) else [])
+    print(
+        f"protocol {args.protocol}: {settings.anneal.max_evaluations} evaluations, seed "
+        f"{settings.anneal.seed}, training step {default_step:g} ms (default)"
+        + (f" and {args.step_ms:g} ms (--step-ms)" if len(steps) > 1 else "")
+        + f"; start: {'the start file' if settings.start else settings.anneal.start}"
+    )
+    space = parameter_space(tr.m.bounds, settings.base)
+    rows = m_rows(ds, "train")
+    n_rows = int(rows.q_rad.shape[0])
+    print(
+        f"training split: {len(rows.positions)} trials, {n_rows} feature rows, "
+        f"{n_rows * 0.04:.1f} s simulated per evaluation = {n_rows * 40} steps of 1 ms"
+    )
     cores = os.cpu_count() or 1
-    print(
-        f"projected to {paper} evaluations: {wall_p:.0f} s wall at this run's rate, "
-        f"{cpu_p:.0f} s CPU = {cpu_p / cores:.0f} s wall on {cores} free cores"
-    )
-    if wall_p > goal:
+    print(f"cores visible: {cores}; load average {os.getloadavg()[0]:.2f}")
+    ratio = _readable_ratio(settings, rows, args.readable_rows, args.readable_evaluations)
+    results = []
+    for step in steps:
+        print(f"-- training step {step:g} ms{' (default)' if step == default_step else ''}")
+        _kernel_cost(settings, space, rows, args.threads, step)
+        s = settings.model_copy(update={"step_ms": step})
+        results.append(_train(ds, proto, s, args.out))
+        print("  " + _line(results[-1], cores))
+    if len(results) > 1:
+        a, b = results
         print(
-            f"over budget by {wall_p / goal:.1f}x ({cpu_p / cores / goal:.1f}x on free cores). "
-            f"60 s for {paper} evaluations needs {goal / (paper * steps) * 1e9:.0f} ns wall "
-            "per trial-step. Options (not applied; the budget is the paper's): a shorter "
-            "training split (fewer or shorter trials), a coarser training step (dt 2 ms "
-            "halves the steps; the l_CE integrator is implicit), an early stop on a "
-            "stalled best cost, or more cores (the cost splits by trial)."
+            f"side by side: step {b['step_ms']:g} ms against the default {a['step_ms']:g} ms: "
+            f"CPU x{b['cpu_s'] / a['cpu_s']:.2f}, wall x{b['wall_s'] / a['wall_s']:.2f}, "
+            f"validation RMSE at 1 ms {b['val_1ms']:.4f} against {a['val_1ms']:.4f} rad "
+            f"({(b['val_1ms'] / a['val_1ms'] - 1) * 100:+.1f} %)"
         )
-    print(
-        f"train M: {n_eval} evaluations in {wall:.1f} s wall, {cpu:.1f} s CPU, "
-        f"{n_eval / wall:.2f} evaluations/s wall ({n_eval / cpu:.2f} per CPU-second), "
-        f"validation RMSE q_f {ev['validation']['rmse_q_f_rad']:.4f} rad; {paper} "
-        f"evaluations: ~{wall_p:.0f} s wall here, ~{cpu_p / cores:.0f} s on free cores "
-        f"(goal < {goal:.0f} s: {'met' if max(wall_p, cpu_p / cores) < goal else 'NOT met'}); "
-        f"kernel {ratio:.0f}x the readable framework"
-    )
+    print(f"train M: {_line(results[0], cores)}; kernel {ratio:.0f}x the readable framework")
     return 0

@@ -6,7 +6,7 @@ of ``server.mtu``, ``server.dynamics`` and ``server.control``. ``C_*``: the entr
 the result vector (``N_COST``) of ``cost_batch``.
 """
 
-from ._batch import cost_batch, simulate_batch
+from ._batch import cost_batch, simulate_batch, steps_per_feature_row
 from ._controller import MController
 from ._layout import (
     C_D_VIOL,
@@ -43,4 +43,5 @@ __all__ = [
     "MController",
     "cost_batch",
     "simulate_batch",
+    "steps_per_feature_row",
 ]

@@ -58,10 +58,14 @@ class MController:
         self._delay = np.zeros((2, model.delay_steps))
         self.reset(q0_rad)
 
-    def reset(self, q0_rad: float = 0.0) -> None:
-        e = self._a_min
+    def reset(self, q0_rad: float = 0.0, *, e_rest: tuple[float, float] | None = None) -> None:
+        """Rest state at ``q0_rad`` under the held inputs ``e_rest`` (extensor, flexor;
+        normalised, default a_min: a relaxed start). The training starts each trial at
+        rest under its first feature row, which ``e_rest`` reproduces."""
+        lo = self._a_min
+        e0, e1 = (lo, lo) if e_rest is None else (min(max(float(v), lo), 1.0) for v in e_rest)
         p, geom, act = self._args[:3]
-        if not init_state(self.state, float(q0_rad), e, e, p, geom, act, self._delay):
+        if not init_state(self.state, float(q0_rad), e0, e1, p, geom, act, self._delay):
             raise ValueError(f"q0_rad = {q0_rad}: no isometric equilibrium of the MTUs")
 
     def on_features(self, row_norm: NDArray[np.float64]) -> None:

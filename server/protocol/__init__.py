@@ -39,11 +39,20 @@ from ._setup import (
     TaskTiming,
 )
 from ._start import MtuStart, load_start
-from ._training import Training, TrainingB, TrainingM
+from ._training import (
+    FEATURE_PERIOD_MS,
+    LIVE_STEP_MS,
+    Training,
+    TrainingB,
+    TrainingM,
+    check_training_step_ms,
+)
 
 __all__ = [
+    "FEATURE_PERIOD_MS",
     "FORM_ERROR_KEY",
     "GEOMETRY_REFERENCES",
+    "LIVE_STEP_MS",
     "MTU_PARAMETER_NAMES",
     "Acquisition",
     "Block",
@@ -71,6 +80,7 @@ __all__ = [
     "Training",
     "TrainingB",
     "TrainingM",
+    "check_training_step_ms",
     "load_bounds",
     "load_protocol",
     "load_questionnaire",

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from ._base import StrictModel
 from ._bounds import MtuBounds
 from ._setup import Seed
 from ._start import MtuStart
+
+# The training holds each feature row for one feature period: the feature pipeline's
+# step (server.features.FeatureConfig.step_s, 40 ms). A training step must divide it.
+FEATURE_PERIOD_MS = 40.0
+# MConfig.dt_s's own upper bound (10 ms) and the model's live step (1 ms).
+MAX_STEP_MS = 10.0
+LIVE_STEP_MS = 1.0
 
 
 class TrainingM(StrictModel):
@@ -27,6 +35,11 @@ class TrainingM(StrictModel):
     replaces it with the file's content, so a stored protocol is self-contained.
     ``start`` (optional, the same way): the MTU parameters the annealing starts from
     (``MtuStart``); without it, the model's default parameters.
+    ``step_ms``: the integration step of the framework during the training's cost
+    evaluations [ms] (the paper's and the live loop's is 1 ms, the default here). It
+    must be > 0, at most 10 ms, a whole number of 1 ms steps and divide the 40 ms
+    feature period; the trained model always runs at 1 ms (docs/training.md §4,
+    "Training step").
     """
 
     anneal_preset: Literal["default", "paper"] = "default"
@@ -38,6 +51,33 @@ class TrainingM(StrictModel):
     cost_signal: Literal["q_f", "q_r"] = "q_f"
     bounds: MtuBounds
     start: MtuStart | None = None
+    step_ms: float = LIVE_STEP_MS
+
+    @field_validator("step_ms")
+    @classmethod
+    def _step_divides_the_feature_period(cls, v: float) -> float:
+        return check_training_step_ms(v)
+
+
+def check_training_step_ms(step_ms: float) -> float:
+    """``step_ms`` if it is a valid training step [ms], else ValueError saying why."""
+    v = float(step_ms)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"must be a time > 0 in ms (got {step_ms!r})")
+    if v > MAX_STEP_MS:
+        raise ValueError(f"must be at most {MAX_STEP_MS:g} ms (the model's dt bound; got {v:g})")
+    k = v / LIVE_STEP_MS
+    if abs(k - round(k)) > 1e-9:
+        raise ValueError(
+            f"must be a whole number of the model's {LIVE_STEP_MS:g} ms steps (got {v:g})"
+        )
+    n = FEATURE_PERIOD_MS / v
+    if abs(n - round(n)) > 1e-9:
+        raise ValueError(
+            f"must divide the {FEATURE_PERIOD_MS:g} ms feature period (got {v:g} ms: "
+            f"{n:.3g} steps per feature row); e.g. 1, 2, 4, 5, 8 or 10"
+        )
+    return v
 
 
 class TrainingB(StrictModel):

@@ -5,7 +5,8 @@ baseline B (MLP + PD), and their offline evaluation (DESIGN §3.7-§3.8).
   :class:`TrainingDataset` (features, reference angle, trials, split, normaliser, hash);
 - M: :func:`train_m` with :class:`MSettings` (:class:`AnnealSettings`: dual_annealing,
   the paper's settings mapped), :class:`ParameterSpace` (Table-1 bounds, unit box),
-  :class:`MObjective` (compiled cost + constraint penalties);
+  :class:`MObjective` (compiled cost + constraint penalties), :func:`training_config`
+  (the framework at a coarser training step ``step_ms``);
 - B: :func:`train_b` with :class:`BSettings` (sklearn MLP exported to JSON);
 - evaluation: :func:`predict_m`, :func:`predict_b`, :func:`summarize`,
   :func:`trivial_rmse`;
@@ -47,6 +48,7 @@ from ._protocol_settings import training_settings
 from ._space import F_ECCENTRIC_MIN, ParameterSpace, parameter_space
 from ._split import Split, split_trials
 from ._start import read_start, start_coordinates, start_from_model, start_option, start_toml
+from ._step import step_ratio, step_record, steps_per_row, training_config
 from ._train_b import BSettings, export_mlp, fit_mlp, lagged, train_b
 from ._train_m import MSettings, PenaltySettings, m_rows, train_m
 from ._trainer import SessionTrainer
@@ -105,9 +107,13 @@ __all__ = [
     "start_from_model",
     "start_option",
     "start_toml",
+    "step_ratio",
+    "step_record",
+    "steps_per_row",
     "summarize",
     "train_b",
     "train_m",
+    "training_config",
     "training_settings",
     "trivial_rmse",
     "versions",

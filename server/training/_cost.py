@@ -44,6 +44,7 @@ from server.kernels import (
     C_SSE_QR,
     N_COST,
     cost_batch,
+    steps_per_feature_row,
 )
 from server.mtu import equations as eq
 from server.mtu import mtu_kinematics
@@ -149,7 +150,9 @@ class MObjective:
     """cost(x) for unit-box coordinates x; ``parts(x)`` for the breakdown.
 
     ``threads`` > 1 evaluates the groups in a thread pool; call ``close()`` (or use as a
-    context manager) to release it.
+    context manager) to release it. The integration step is ``model.dt_s`` (a coarse
+    training step: a model of ``training_config``); ``steps_per_row`` follows from it
+    (40 ms per feature row), and a different value given is an error.
     """
 
     def __init__(
@@ -164,7 +167,7 @@ class MObjective:
         apply_width: bool | None = None,
         x_ref: np.ndarray | None = None,
         threads: int = 2,
-        steps_per_row: int = 40,
+        steps_per_row: int | None = None,
     ) -> None:
         if signal not in ("q_f", "q_r"):
             raise ValueError(f"signal: expected 'q_f' or 'q_r', got {signal!r}")
@@ -183,7 +186,16 @@ class MObjective:
         wanted = self.constraints.width_sum_below_l_ce_init
         feasible = bool(self.best_width_excess < 0.0)
         self.apply_width = (wanted and feasible) if apply_width is None else apply_width
-        self.steps_per_row = int(steps_per_row)
+        # One place sets the step: the model's dt (its options' OPT_DT, and a training
+        # model of ``_step.training_config`` for a coarse step); steps_per_row follows.
+        spr = steps_per_feature_row(model)
+        if steps_per_row is not None and int(steps_per_row) != spr:
+            raise ValueError(
+                f"steps_per_row = {steps_per_row} disagrees with the model's dt_s = "
+                f"{model.dt_s:g} s ({spr} steps per 40 ms feature row)"
+            )
+        self.steps_per_row = spr
+        self.dt_s = model.dt_s
         self.groups = _groups(rows, N_GROUPS)
         self.n_rows = int(rows.q_rad.shape[0])
         self._pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None

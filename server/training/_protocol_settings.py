@@ -21,7 +21,8 @@ def training_settings(protocol: Protocol, threads: int) -> tuple[MSettings, BSet
     "paper": ``initial_temperature`` and ``reanneal_interval`` with the paper's mapping,
     visit 2.62, accept -5; docs/training.md §4) with ``max_evaluations``,
     ``max_iterations`` and ``seed`` as written, ``cost_signal``, and the ``start``
-    point when the protocol names one (else the model's defaults). B: the MLP
+    point when the protocol names one (else the model's defaults), and the training
+    step ``step_ms`` (the trained model runs at 1 ms whatever it is). B: the MLP
     settings, ``history_windows`` past windows (``n_lags = history_windows + 1``), the
     default PD gains. The split (``train_fraction``, ``split_seed``) and the bounds
     are passed to the loader and to the trainer by the caller.
@@ -37,7 +38,9 @@ def training_settings(protocol: Protocol, threads: int) -> tuple[MSettings, BSet
         )
     else:
         anneal = preset("default").model_copy(update={**common, "seed": m.seed})
-    ms = MSettings(signal=m.cost_signal, anneal=anneal, threads=threads, start=m.start)
+    ms = MSettings(
+        signal=m.cost_signal, anneal=anneal, threads=threads, start=m.start, step_ms=m.step_ms
+    )
     bs = BSettings(
         hidden_layer_sizes=b.hidden_layer_sizes,
         activation=b.activation,

@@ -12,11 +12,11 @@ import time
 from collections.abc import Callable
 from typing import Annotated, Any
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from server.intent import MConfig, build_m_model
 from server.modelfile import FORMAT_VERSION, channel_map, versions
-from server.protocol import MtuBounds, MtuStart
+from server.protocol import LIVE_STEP_MS, MtuBounds, MtuStart, check_training_step_ms
 
 from ._anneal import TUNED, AnnealSettings
 from ._chains import anneal_chains, chain_budgets
@@ -25,6 +25,7 @@ from ._dataset import TrainingDataset, TrialRows
 from ._progress import ProgressFn
 from ._space import parameter_space
 from ._start import start_coordinates
+from ._step import step_ratio, step_record, training_config
 
 
 class PenaltySettings(BaseModel):
@@ -43,6 +44,8 @@ class MSettings(BaseModel):
 
     ``start``: the MTU parameters the annealing starts from (``_start``); None: the
     model's defaults, or a random point with ``anneal.start = "random"``.
+    ``step_ms``: the integration step of the cost evaluations [ms] (``_step``; 1: the
+    model's own step, the paper's); the trained model runs at ``base.dt_s``.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -54,6 +57,12 @@ class MSettings(BaseModel):
     restarts: Annotated[int, Field(ge=1, le=64)] = 1
     base: MConfig = MConfig()
     start: MtuStart | None = None
+    step_ms: float = LIVE_STEP_MS
+
+    @field_validator("step_ms")
+    @classmethod
+    def _step(cls, v: float) -> float:
+        return check_training_step_ms(v)
 
     @model_validator(mode="after")
     def _one_start(self) -> MSettings:
@@ -119,14 +128,19 @@ def train_m(
     s = settings or MSettings()
     t0 = clock()
     space = parameter_space(bounds, s.base)
-    model = build_m_model(s.base)
+    model = build_m_model(s.base)  # the model's own step (1 ms): what is stored and run
+    coarse = step_ratio(s.base, s.step_ms) > 1
+    # The cost's model: the same framework at the training step (only dt, the
+    # activation filter's per-sample gammas and the delay differ; _step).
+    train_model = build_m_model(training_config(s.base, s.step_ms)) if coarse else model
     x0 = space.from_p(model.p)  # the reference point of the width constraint's check
     x_start = x0 if s.start is None else start_coordinates(s.start, space, s.base)
     pen = Penalties(**s.penalties.model_dump())
     kw = {"signal": s.signal, "constraints": bounds.constraints, "penalties": pen, "x_ref": x0}
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
-    with MObjective(model, m_rows(dataset, "train"), space, threads=threads, **kw) as obj:  # type: ignore[arg-type]
+    train_rows, val_rows = m_rows(dataset, "train"), m_rows(dataset, "validation")
+    with MObjective(train_model, train_rows, space, threads=threads, **kw) as obj:  # type: ignore[arg-type]
         out = anneal_chains(
             obj, space.n, s.anneal, s.restarts, x0=x_start, progress=progress, clock=clock
         )
@@ -134,10 +148,26 @@ def train_m(
             from ._errors import TrainingCancelled
 
             raise TrainingCancelled("training of M cancelled")
-        best = obj.parts(out.x)
-        report = _constraints_report(best, obj)
+        best_step = obj.parts(out.x)
     config = space.config(out.x, s.base)
-    with MObjective(model, m_rows(dataset, "validation"), space, threads=s.threads, **kw) as v:  # type: ignore[arg-type]
+    # Every figure stored without "at_training_step" is the model's own 1 ms step,
+    # the one the live controller runs: the constraints, the force field's reference
+    # (training_max_abs_tau_f_nm) and the validation RMSE.
+    at_step: dict[str, Any] = {}
+    if coarse:
+        with MObjective(model, train_rows, space, threads=s.threads, **kw) as t1:  # type: ignore[arg-type]
+            best = t1.parts(out.x)
+            report = _constraints_report(best, t1)
+        with MObjective(train_model, val_rows, space, threads=s.threads, **kw) as vs:  # type: ignore[arg-type]
+            at_step = {
+                "step_ms": s.step_ms,
+                "train": best_step.to_dict(),
+                "validation": vs.parts(out.x).to_dict(),
+            }
+    else:
+        best = best_step
+        report = _constraints_report(best, obj)
+    with MObjective(model, val_rows, space, threads=s.threads, **kw) as v:  # type: ignore[arg-type]
         val = v.parts(out.x)
     doc: dict[str, Any] = {
         "method": "M",
@@ -167,8 +197,9 @@ def train_m(
                 "releases the GIL), summed in a fixed order"
             ),
             "start": _start_record(s),
+            "training_step": step_record(s.base, s.step_ms),
         },
-        "history": {
+        "history": {  # the annealer's costs: at the training step
             "best_cost": out.cost,
             "best_chain": out.best,
             "improvements": [list(t) for t in out.chains[out.best].improvements],
@@ -180,7 +211,11 @@ def train_m(
             if s.restarts > 1
             else [],
         },
-        "evaluation": {"train": best.to_dict(), "validation": val.to_dict()},
+        "evaluation": {
+            "train": best.to_dict(),
+            "validation": val.to_dict(),
+            **({"at_training_step": at_step} if at_step else {}),
+        },
         "training_max_abs_tau_f_nm": best.max_abs_tau_f_nm,
         "dataset": dataset.describe(),
         "versions": versions(),
