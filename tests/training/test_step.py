@@ -121,12 +121,13 @@ def test_coarse_cost_equals_the_kernel_run_by_hand(able, paper) -> None:
 
 # Tolerance on the 1 ms validation RMSE of a model trained at the protocol's coarse step
 # against the one trained at 1 ms (same data, seed and budget), relative. Source: the
-# 5000-evaluation runs on the able dataset (benchmarks/RESULTS.md, "train-step"
-# section, 2026-12-23/24), where the coarse-step models differ from the 1 ms ones by
-# less than the 1 ms seed-to-seed spread; TOL is that bound with a margin (see there).
+# 5000-evaluation runs on the able dataset (benchmarks/RESULTS.md, "Training step",
+# 2026-12-23): 8 ms against 1 ms per seed -1.4, +3.3, +4.4 % (means 0.1218 against
+# 0.1194 rad, +2.0 %), while the 1 ms runs themselves span 5.8 % across seeds 0-2.
+# 6 %: the step may move the answer by about what a change of seed does, no more.
 # The test can fail: with the activation filter's gammas left at their 1 ms values
 # (no pole matching) the same training gives 0.1212 against 0.1430 rad (-15 %).
-TOL_REL = 0.05
+TOL_REL = 0.06
 BUDGET = 100  # a few seconds; the annealer improves on the start file within it
 
 
