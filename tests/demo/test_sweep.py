@@ -127,15 +127,17 @@ def test_points_that_vary_no_training_input_share_one_training_per_method(swept:
     each method is trained by one session (the other waits for it, or finds it stored)
     and handed to the other, which stores it as its model, marked with where it came from."""
     sessions = [p.sessions[0] for p in swept["first"].points]
+    # By folder: two points' sessions of one participant that start in the same second
+    # have the same session id (in different point folders).
     models = {}
     for o in sessions:
         store = DataRoot(Path(o.folder).parent).open_session(o.session_id)
-        models[o.session_id] = {m.kind: m for m in store.models()}
+        models[o.folder] = {m.kind: m for m in store.models()}
     for method in ("M", "B"):
         sources = [o.trainings[method] for o in sessions]
         assert sorted(sources) == ["reused", "trained"]
         trained, reused = (
-            models[o.session_id][method]
+            models[o.folder][method]
             for o in sorted(sessions, key=lambda o: o.trainings[method] != "trained")
         )
         rec = reused.parameters["reused"]
