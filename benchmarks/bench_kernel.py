@@ -59,14 +59,16 @@ def _best(fn, repeat: int) -> tuple[float, float]:
     return bw, bc
 
 
-def _steps_table(args, model, groups, pool, trial_ms: int) -> None:
-    """The 2-group cost at each training step: ns per simulated trial-ms and per step."""
+def _steps_table(args, model, groups, pool, trial_ms: int) -> dict[float, float]:
+    """The 2-group cost at each training step: ns per simulated trial-ms and per step;
+    returns {step_ms: wall ns per simulated trial-ms}."""
     from server.intent import build_m_model
     from server.kernels import cost_batch, steps_per_feature_row
     from server.training import training_config
 
     print(f"throughput at the training steps (2 groups on 2 threads, {trial_ms} trial-ms):")
     ref = None
+    out = {}
     for step in (float(v) for v in args.steps_ms.split(",")):
         m = model if step == 1.0 else build_m_model(training_config(model.config, step))
         spr = steps_per_feature_row(m)
@@ -83,6 +85,8 @@ def _steps_table(args, model, groups, pool, trial_ms: int) -> None:
             f"{c / trial_ms * 1e9:7.1f} ns CPU per simulated trial-ms; "
             f"{c / n_steps * 1e9:6.0f} ns CPU per step; CPU x{ref / c:4.1f} against 1 ms"
         )
+        out[step] = w / trial_ms * 1e9
+    return out
 
 
 def main(argv: list[str]) -> int:
@@ -93,6 +97,7 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--trials", type=int, default=18)
     ap.add_argument("--trial-seconds", type=float, default=8.0)
     ap.add_argument("--steps-ms", default="1,4,5,8,10", help="training steps to compare [ms]")
+    ap.add_argument("--protocol", default="protocols/paper.toml", help="its [training.m] step_ms")
     args = ap.parse_args(argv)
 
     import os
@@ -149,12 +154,22 @@ def main(argv: list[str]) -> int:
             f"  {name:48s} {ns_w:8.1f} ns/trial-step wall, {ns_c:8.1f} CPU, "
             f"{w * 1e3:7.1f} ms/evaluation, {base / ns_w:4.1f}x"
         )
-    _steps_table(args, model, groups, pool, steps)
+    by_step = _steps_table(args, model, groups, pool, steps)
     pool.shutdown()
     ok = r_ns / k_ns >= 100 and best_ns <= 300
     print(
         f"ratio readable/kernel: {r_ns / k_ns:.0f}x latency, {r_ns / best_ns:.0f}x "
-        f"throughput; best {best_ns:.0f} ns per trial-step wall "
+        f"throughput; best {best_ns:.0f} ns per trial-step wall at 1 ms "
         f"(goal >= 100x and <= 300 ns per trial-step: {'met' if ok else 'NOT met'})"
     )
+    from server.protocol import load_protocol
+
+    default = load_protocol(args.protocol).training.m.step_ms
+    if default in by_step:
+        ns = by_step[default]
+        print(
+            f"at the protocol's training step {default:g} ms ({args.protocol}): {ns:.0f} ns "
+            f"wall per simulated trial-ms (<= 300: {'met' if ns <= 300 else 'NOT met'}; "
+            "a coarser step, not the same arithmetic: docs/kernels.md)"
+        )
     return 0
