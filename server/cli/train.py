@@ -16,6 +16,7 @@ from pathlib import Path
 
 # The start point shipped with the project (docs/training.md §4, "Start point").
 DEFAULT_START = Path(__file__).resolve().parents[2] / "protocols" / "mtu_start.toml"
+DEFAULT_PROTOCOL = DEFAULT_START.with_name("paper.toml")  # the training step's default
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,6 +56,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=Path,
         default=None,
         help="M: also write the trained parameters as a start file (TOML) for later trainings",
+    )
+    p.add_argument(
+        "--step-ms",
+        type=float,
+        default=None,
+        help="M: integration step of the cost evaluations [ms] (default: protocols/paper.toml's "
+        "[training.m] step_ms; 1 = the paper's step); the model always runs at 1 ms",
     )
     p.add_argument("--threads", type=int, default=2, help="M: threads for the cost")
     p.add_argument(
@@ -104,7 +112,12 @@ def run(args: argparse.Namespace) -> int:
             args.start = str(DEFAULT_START)
         update["start"], start = start_option(args.start)
         anneal = preset(args.preset).model_copy(update=update)
+        if args.step_ms is None:
+            from server.protocol import load_protocol
+
+            args.step_ms = load_protocol(DEFAULT_PROTOCOL).training.m.step_ms
         m_settings = MSettings(
+            step_ms=args.step_ms,
             signal=args.signal,
             anneal=anneal,
             threads=args.threads,

@@ -159,3 +159,27 @@ def test_train_start_options_and_writing_a_start_file(
     assert main([*base, "--start", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "x")]) == 2
     assert "--start: no such file" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
+
+
+def test_train_uses_the_protocols_training_step_unless_told(
+    tiny_dataset: Path, tmp_path: Path, capsys
+) -> None:
+    """``train`` trains at protocols/paper.toml's [training.m] step_ms, as a session of the
+    shipped protocol does (issue 16), and ``--step-ms`` chooses another; a step that does not
+    divide the 40 ms feature row is refused by name before anything runs."""
+    from server.protocol import load_protocol
+
+    shipped = load_protocol(BOUNDS.with_name("paper.toml")).training.m.step_ms
+    base = ["train", "--dataset", str(tiny_dataset), "--bounds", str(BOUNDS), "--method", "M"]
+    steps = {}
+    for extra, name in (([], "default"), (["--step-ms", "1"], "one")):
+        out = tmp_path / f"{name}.json"
+        assert main([*base, "--evaluations", "4", "--quiet", "--out", str(out), *extra]) == 0
+        steps[name] = json.loads(out.read_text())["optimiser"]["training_step"]["step_ms"]
+    assert steps == {"default": shipped, "one": 1.0}
+    assert shipped != 1.0  # else the default would not be told apart from the paper's step
+    capsys.readouterr()
+    bad = [*base, "--evaluations", "4", "--quiet", "--out", str(tmp_path / "x.json")]
+    assert main([*bad, "--step-ms", "3"]) != 0
+    assert "step_ms" in capsys.readouterr().err
+    assert not (tmp_path / "x.json").exists()
