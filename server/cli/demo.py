@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from server.demo import DEFAULT_EVALUATIONS
+    from server.demo import DEFAULT_EVALUATIONS, DEFAULT_PX_PER_DEG
 
     p = sub.add_parser("demo", help="in-silico study: virtual participants, M vs B, report")
     p.add_argument("--participants", type=int, default=8, help="able-bodied participants")
@@ -44,14 +44,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="mixed",
         help="reaching strategy (mixed: odd participants adapt their impedance)",
     )
-    p.add_argument(
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument(
         "--px-per-deg",
         type=float,
-        default=None,
+        default=DEFAULT_PX_PER_DEG,
         metavar="X",
-        help="screen scale in CSS px per degree, > 0 (default: the base protocol's, 10;"
-        " the paper does not give its scale); sets the contact distance of cursor and"
-        " target in degrees",
+        help=f"screen scale in CSS px per degree, > 0 (default {DEFAULT_PX_PER_DEG}: where the"
+        " shipped virtual participants tell the methods apart, docs/analysis.md; the paper"
+        " does not give its scale); sets the contact distance of cursor and target in degrees",
+    )
+    scale.add_argument(
+        "--paper-settings",
+        action="store_true",
+        help="the base protocol's own screen scale (paper.toml: 10 px/deg) instead of the"
+        " demo's default; the other defaults are the paper's already (40 trials a block,"
+        " 5000 evaluations, the 80 %% force field)",
     )
     add_cluster_options(p)
     add_reuse_option(p)
@@ -115,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
             trials_per_block=args.trials_per_block,
             evaluations=args.evaluations,
             strategy=args.strategy,
-            px_per_deg=args.px_per_deg,
+            px_per_deg=None if args.paper_settings else args.px_per_deg,
             analyze=not args.no_analysis,
             reuse_training=not args.no_training_reuse,
             **cluster_settings(args),

@@ -29,9 +29,16 @@ from server.protocol import Protocol
 
 Strategy = Literal["mixed", "adapts_impedance", "keeps_low"]
 
-# The defaults keep the default demo practical on a 2-core machine (docs/analysis.md
-# has the measured times): the paper's training budget for M is 5000 evaluations.
-DEFAULT_EVALUATIONS = 1000
+# The paper's training budget for M: with the protocols' 8 ms training step it takes
+# about 75 s of CPU per participant (docs/training.md §4), so the demo runs it.
+DEFAULT_EVALUATIONS = 5000
+# The screen scale the demo starts from [CSS px / deg] (the paper does not give its
+# scale; paper.toml reads 10). The acceptance sweep (docs/analysis.md, 2026-12-24: 1.5,
+# 2, 3, 4 and 10 px/deg x fields of 20, 50, 80 % x 4 participants) found the shipped
+# virtual participants separate the methods most at 1.5 (free-space SR: M 87.5 %, B 19 %,
+# p = 0.014) and neither succeeds once at 10. ``--paper-settings`` gives the base
+# protocol's own scale back.
+DEFAULT_PX_PER_DEG = 1.5
 DEFAULT_TICK_HZ = 62.5
 
 # File names in <out>/demo/protocols/ (the engine loads protocols by file name).
@@ -51,10 +58,11 @@ class DemoConfig(BaseModel):
     evaluations: the training budget of M; b_max_iter: MLP iterations of B (None: the
     protocol's); task / acquisition: overrides of the protocol's ``[task]`` and
     ``[acquisition]`` (tests: shorter trials); px_per_deg: the screen scale [CSS px /
-    deg] of the study protocols' ``[screen]`` (None: the base protocol's; the paper does
-    not give its scale), which sets the contact distance the task and the participants
-    use; amputee_acquisition: overrides of the amputee's ``[acquisition]``, layered over
-    ``acquisition`` (default: no ulnar-radial repetitions, as the paper's amputee);
+    deg] of the study protocols' ``[screen]`` (default ``DEFAULT_PX_PER_DEG``; None: the
+    base protocol's, the paper does not give its scale), which sets the contact distance
+    the task and the participants use; amputee_acquisition: overrides of the amputee's
+    ``[acquisition]``, layered over ``acquisition`` (default: no ulnar-radial
+    repetitions, as the paper's amputee);
     amputee_questionnaire_every_n_trials: the amputee's questionnaires follow every N
     trials of each block (the paper: 10; capped at the block's trials, when it means
     after the block; None: as for the able-bodied, the study protocol's schedule);
@@ -83,7 +91,7 @@ class DemoConfig(BaseModel):
     base_protocol: Path = Path(__file__).resolve().parents[2] / "protocols" / "paper.toml"
     task: dict[str, float] = Field(default_factory=dict)
     acquisition: dict[str, Any] = Field(default_factory=dict)
-    px_per_deg: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = None
+    px_per_deg: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = DEFAULT_PX_PER_DEG
     amputee_acquisition: dict[str, Any] = Field(default_factory=lambda: dict(AMPUTEE_ACQUISITION))
     amputee_questionnaire_every_n_trials: Annotated[int, Field(ge=1)] | None = (
         AMPUTEE_QUESTIONNAIRE_EVERY_N_TRIALS

@@ -95,7 +95,7 @@ def test_participants_codes_seeds_and_strategies(tmp_path: Path) -> None:
     ]  # fmt: skip
     only = participant_specs(_cfg(tmp_path, participants=2, amputee=False, strategy="keeps_low"))
     assert [s.strategy for s in only] == ["keeps_low", "keeps_low"]
-    paper = demo_protocol(_cfg(tmp_path))
+    paper = demo_protocol(_cfg(tmp_path, px_per_deg=None))  # the base protocol's scale
     assert specs[0].source_settings(paper) == {
         "profile": "able",
         "seed": 2001,

@@ -11,6 +11,7 @@ import pytest
 import server.demo
 from server.demo import (
     AMPUTEE_PROTOCOL_FILE,
+    DEFAULT_PX_PER_DEG,
     PROTOCOL_FILE,
     DemoConfig,
     DemoSettingsError,
@@ -121,13 +122,14 @@ def test_protocol_files_and_each_participants_own_protocol(tmp_path: Path) -> No
     assert participant_protocol(specs[0], paths).acquisition.urd_repetitions == 15
 
 
-def test_default_scale_is_the_base_protocols_and_no_amputee_file_without_one(
-    tmp_path: Path,
-) -> None:
+def test_default_scale_is_the_demos_and_none_the_base_protocols(tmp_path: Path) -> None:
     protocols = demo_protocols(DemoConfig(out=tmp_path, amputee=False))
-    assert list(protocols) == [PROTOCOL_FILE]
+    assert list(protocols) == [PROTOCOL_FILE]  # no amputee file without the amputee
     base = load_protocol(DemoConfig(out=tmp_path).base_protocol)
-    assert protocols[PROTOCOL_FILE].screen == base.screen
+    assert protocols[PROTOCOL_FILE].screen.px_per_deg == DEFAULT_PX_PER_DEG
+    assert base.screen.px_per_deg != DEFAULT_PX_PER_DEG
+    paper = demo_protocols(DemoConfig(out=tmp_path, amputee=False, px_per_deg=None))
+    assert paper[PROTOCOL_FILE].screen == base.screen
 
 
 @pytest.mark.parametrize(
@@ -169,5 +171,12 @@ def test_cli_passes_px_per_deg_to_the_config(tmp_path: Path, monkeypatch) -> Non
     monkeypatch.setattr(server.demo, "run_demo", lambda cfg, say: seen.append(cfg))
     assert main(["demo", "--out", str(tmp_path), "--px-per-deg", "7.5"]) == 0
     assert main(["demo", "--out", str(tmp_path)]) == 0
-    assert [c.px_per_deg for c in seen] == [7.5, None]
+    assert main(["demo", "--out", str(tmp_path), "--paper-settings"]) == 0
+    assert [c.px_per_deg for c in seen] == [7.5, DEFAULT_PX_PER_DEG, None]
     assert math.isclose(demo_protocol(seen[0]).screen.px_per_deg, 7.5)
+    # The paper's own settings are one flag away: the base protocol's scale, and the
+    # other defaults are the paper's budgets already.
+    assert demo_protocol(seen[2]).screen == load_protocol(seen[2].base_protocol).screen
+    assert seen[1].evaluations == 5000 and seen[1].trials_per_block == 40
+    with pytest.raises(SystemExit):  # both at once: refused by the parser
+        main(["demo", "--out", str(tmp_path), "--paper-settings", "--px-per-deg", "2"])
