@@ -15,7 +15,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from server.demo import DEFAULT_EVALUATIONS, DEFAULT_PX_PER_DEG
+    from server.demo import DEFAULT_EVALUATIONS, DEFAULT_FIELD_PERCENT, DEFAULT_PX_PER_DEG
 
     p = sub.add_parser("demo", help="in-silico study: virtual participants, M vs B, report")
     p.add_argument("--participants", type=int, default=8, help="able-bodied participants")
@@ -44,22 +44,33 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="mixed",
         help="reaching strategy (mixed: odd participants adapt their impedance)",
     )
-    scale = p.add_mutually_exclusive_group()
-    scale.add_argument(
+    # --paper-settings sets both the scale and the field, so it goes with neither
+    # (checked in run: argparse's exclusive groups cannot say "A excludes B and C").
+    p.add_argument(
         "--px-per-deg",
         type=float,
-        default=DEFAULT_PX_PER_DEG,
+        default=None,
         metavar="X",
         help=f"screen scale in CSS px per degree, > 0 (default {DEFAULT_PX_PER_DEG}: where the"
         " shipped virtual participants tell the methods apart, docs/analysis.md; the paper"
         " does not give its scale); sets the contact distance of cursor and target in degrees",
     )
-    scale.add_argument(
+    p.add_argument(
+        "--field-percent",
+        type=float,
+        default=None,
+        metavar="P",
+        help="force field of the force-field blocks in %% of the training's peak |tau_f|,"
+        f" >= 0 (default {DEFAULT_FIELD_PERCENT:g}: the strength at which the shipped"
+        " virtual participants' methods still differ in the field, docs/analysis.md;"
+        " the paper: 80)",
+    )
+    p.add_argument(
         "--paper-settings",
         action="store_true",
-        help="the base protocol's own screen scale (paper.toml: 10 px/deg) instead of the"
-        " demo's default; the other defaults are the paper's already (40 trials a block,"
-        " 5000 evaluations, the 80 %% force field)",
+        help="the base protocol's own screen scale and force field (paper.toml: 10 px/deg,"
+        " 80 %%) instead of the demo's defaults; the other defaults are the paper's"
+        " already (40 trials a block, 5000 evaluations)",
     )
     add_cluster_options(p)
     add_reuse_option(p)
@@ -112,8 +123,20 @@ def config_error(exc: Exception) -> ValueError:
 def run(args: argparse.Namespace) -> int:
     from pydantic import ValidationError
 
-    from server.demo import DemoConfig, run_demo
+    from server.demo import DEFAULT_FIELD_PERCENT, DEFAULT_PX_PER_DEG, DemoConfig, run_demo
 
+    if args.paper_settings:
+        options = (("--px-per-deg", args.px_per_deg), ("--field-percent", args.field_percent))
+        given = [name for name, value in options if value is not None]
+        if given:
+            raise ValueError(
+                f"--paper-settings: not with {' or '.join(given)} (it sets the scale and"
+                " the field to the base protocol's)"
+            )
+        px_per_deg, field_percent = None, None
+    else:
+        px_per_deg = DEFAULT_PX_PER_DEG if args.px_per_deg is None else args.px_per_deg
+        field_percent = DEFAULT_FIELD_PERCENT if args.field_percent is None else args.field_percent
     try:
         cfg = DemoConfig(
             out=args.out,
@@ -123,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
             trials_per_block=args.trials_per_block,
             evaluations=args.evaluations,
             strategy=args.strategy,
-            px_per_deg=None if args.paper_settings else args.px_per_deg,
+            px_per_deg=px_per_deg,
+            field_percent=field_percent,
             analyze=not args.no_analysis,
             reuse_training=not args.no_training_reuse,
             **cluster_settings(args),

@@ -18,6 +18,7 @@ runs, then analyse them all (``server.analysis``). See docs/analysis.md.
 from ._config import (
     AMPUTEE_PROTOCOL_FILE,
     DEFAULT_EVALUATIONS,
+    DEFAULT_FIELD_PERCENT,
     DEFAULT_PX_PER_DEG,
     DEFAULT_TICK_HZ,
     PROTOCOL_FILE,
@@ -52,6 +53,7 @@ from ._sweep import (
 __all__ = [
     "AMPUTEE_PROTOCOL_FILE",
     "DEFAULT_EVALUATIONS",
+    "DEFAULT_FIELD_PERCENT",
     "DEFAULT_PX_PER_DEG",
     "DEFAULT_TICK_HZ",
     "DEMO_KEYS",

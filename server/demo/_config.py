@@ -39,6 +39,13 @@ DEFAULT_EVALUATIONS = 5000
 # p = 0.014) and neither succeeds once at 10. ``--paper-settings`` gives the base
 # protocol's own scale back.
 DEFAULT_PX_PER_DEG = 1.5
+# The force field the demo starts from [% of the training's peak |tau_f|] (paper.toml:
+# 80). In the acceptance sweep neither method succeeds once at 20-80 % on the shipped
+# virtual participants; the weak-field sweep (docs/analysis.md, 2026-12-24, 1.5 px/deg)
+# gave SR in the field of M 78 / 37.5 / 3 % against B 16 / 9 / 0 % at 2 / 5 / 10 %: 5 %
+# is where the field still leaves room to tell the methods apart without deciding it
+# for them. ``--paper-settings`` gives the base protocol's own field back.
+DEFAULT_FIELD_PERCENT = 5.0
 DEFAULT_TICK_HZ = 62.5
 
 # File names in <out>/demo/protocols/ (the engine loads protocols by file name).
@@ -60,7 +67,10 @@ class DemoConfig(BaseModel):
     ``[acquisition]`` (tests: shorter trials); px_per_deg: the screen scale [CSS px /
     deg] of the study protocols' ``[screen]`` (default ``DEFAULT_PX_PER_DEG``; None: the
     base protocol's, the paper does not give its scale), which sets the contact distance
-    the task and the participants use; amputee_acquisition: overrides of the amputee's
+    the task and the participants use; field_percent: the force field's
+    ``magnitude_percent`` in every force-field block [% of the training's peak |tau_f|]
+    (default ``DEFAULT_FIELD_PERCENT``; None: the base protocol's, the paper's 80 %);
+    amputee_acquisition: overrides of the amputee's
     ``[acquisition]``, layered over ``acquisition`` (default: no ulnar-radial
     repetitions, as the paper's amputee);
     amputee_questionnaire_every_n_trials: the amputee's questionnaires follow every N
@@ -92,6 +102,7 @@ class DemoConfig(BaseModel):
     task: dict[str, float] = Field(default_factory=dict)
     acquisition: dict[str, Any] = Field(default_factory=dict)
     px_per_deg: Annotated[float, Field(gt=0, allow_inf_nan=False)] | None = DEFAULT_PX_PER_DEG
+    field_percent: Annotated[float, Field(ge=0, allow_inf_nan=False)] | None = DEFAULT_FIELD_PERCENT
     amputee_acquisition: dict[str, Any] = Field(default_factory=lambda: dict(AMPUTEE_ACQUISITION))
     amputee_questionnaire_every_n_trials: Annotated[int, Field(ge=1)] | None = (
         AMPUTEE_QUESTIONNAIRE_EVERY_N_TRIALS
@@ -123,6 +134,8 @@ class DemoConfig(BaseModel):
         d["base_protocol"] = Path(d["base_protocol"]).name
         if not d["overrides"]:
             del d["overrides"]  # as a demo written before overrides existed
+        if d["field_percent"] is None:
+            del d["field_percent"]  # the base protocol's field, as before the setting
         return d
 
 

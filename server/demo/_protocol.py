@@ -6,7 +6,8 @@ each with ``trials_per_block`` trials; familiarisation blocks are dropped (a vir
 participant does not learn); questionnaires stay as in the paper (they are shown and
 left unanswered). ``training.m.max_evaluations`` is the demo's budget; ``[task]`` and
 ``[acquisition]`` take the config's overrides, ``[screen] px_per_deg`` the config's
-``px_per_deg``, then ``overrides`` set any setting by dotted key (``_keys.py``). The
+``px_per_deg``, each force-field block's ``magnitude_percent`` the config's
+``field_percent``, then ``overrides`` set any setting by dotted key (``_keys.py``). The
 result is written as ``<out>/demo/protocols/demo-study.toml``
 (self-contained: questionnaires and bounds inline), because the engine loads
 protocols by file name; the able-bodied participants run it.
@@ -73,6 +74,10 @@ def demo_protocol(cfg: DemoConfig) -> Protocol:
     doc["acquisition"] = {**doc["acquisition"], **cfg.acquisition}
     if cfg.px_per_deg is not None:
         doc["screen"] = {**doc["screen"], "px_per_deg": cfg.px_per_deg}
+    if cfg.field_percent is not None:
+        for b in doc["blocks"]:
+            if b.get("force_field") is not None:
+                b["force_field"] = {**b["force_field"], "magnitude_percent": cfg.field_percent}
     try:
         apply_overrides(doc, cfg.overrides)
     except UnknownKeyError as exc:

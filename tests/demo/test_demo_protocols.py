@@ -11,6 +11,7 @@ import pytest
 import server.demo
 from server.demo import (
     AMPUTEE_PROTOCOL_FILE,
+    DEFAULT_FIELD_PERCENT,
     DEFAULT_PX_PER_DEG,
     PROTOCOL_FILE,
     DemoConfig,
@@ -136,6 +137,7 @@ def test_default_scale_is_the_demos_and_none_the_base_protocols(tmp_path: Path) 
     ("change", "field"),
     [
         ({"px_per_deg": 5.0}, "px_per_deg"),
+        ({"field_percent": 80.0}, "field_percent"),
         ({"amputee_questionnaire_every_n_trials": None}, "amputee_questionnaire_every_n_trials"),
         ({"amputee_acquisition": {}}, "amputee_acquisition"),
     ],
@@ -178,5 +180,65 @@ def test_cli_passes_px_per_deg_to_the_config(tmp_path: Path, monkeypatch) -> Non
     # other defaults are the paper's budgets already.
     assert demo_protocol(seen[2]).screen == load_protocol(seen[2].base_protocol).screen
     assert seen[1].evaluations == 5000 and seen[1].trials_per_block == 40
-    with pytest.raises(SystemExit):  # both at once: refused by the parser
-        main(["demo", "--out", str(tmp_path), "--paper-settings", "--px-per-deg", "2"])
+    # Both at once: refused, before anything runs.
+    assert main(["demo", "--out", str(tmp_path), "--paper-settings", "--px-per-deg", "2"]) == 2
+    assert len(seen) == 3
+
+
+def _field_percents(protocol) -> dict[str, float | None]:
+    return {
+        b.name: None if b.force_field is None else b.force_field.magnitude_percent
+        for b in protocol.blocks
+    }
+
+
+def test_default_field_is_the_demos_and_none_the_base_protocols(tmp_path: Path) -> None:
+    base = load_protocol(DemoConfig(out=tmp_path).base_protocol)
+    base_fields = {n: p for n, p in _field_percents(base).items() if p is not None}
+    assert set(base_fields.values()) == {80.0}  # paper.toml: the paper's 80 %
+    study = demo_protocol(DemoConfig(out=tmp_path))
+    fields = _field_percents(study)
+    assert {n: p for n, p in fields.items() if p is not None} == {
+        n: DEFAULT_FIELD_PERCENT for n in base_fields
+    }  # every force-field block of the study, and only those
+    assert sum(p is None for p in fields.values()) == 2  # the free-space blocks keep none
+    paper = demo_protocol(DemoConfig(out=tmp_path, field_percent=None))
+    assert set(p for p in _field_percents(paper).values() if p is not None) == {80.0}
+    # A sweep's dotted key is applied last, over the demo's default.
+    swept = demo_protocol(
+        DemoConfig(out=tmp_path, overrides={"blocks.*.force_field.magnitude_percent": 20.0})
+    )
+    assert set(p for p in _field_percents(swept).values() if p is not None) == {20.0}
+
+
+def test_identity_without_field_percent_is_the_base_protocols_field(tmp_path: Path) -> None:
+    # A demo written before the setting ran the base protocol's field: its identity
+    # (no key) must still match a config that asks for the base protocol's field.
+    assert "field_percent" not in DemoConfig(out=tmp_path, field_percent=None).identity()
+    assert DemoConfig(out=tmp_path).identity()["field_percent"] == DEFAULT_FIELD_PERCENT
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "inf"])
+def test_cli_rejects_a_bad_field_percent(tmp_path: Path, capsys, value: str) -> None:
+    from server.cli import main
+
+    assert main(["demo", "--out", str(tmp_path), f"--field-percent={value}"]) == 2
+    assert "--field-percent" in capsys.readouterr().err
+    assert not (tmp_path / "demo").exists()
+
+
+def test_cli_field_percent_and_paper_settings(tmp_path: Path, monkeypatch, capsys) -> None:
+    from server.cli import main
+
+    seen: list[DemoConfig] = []
+    monkeypatch.setattr(server.demo, "run_demo", lambda cfg, say: seen.append(cfg))
+    assert main(["demo", "--out", str(tmp_path), "--field-percent", "12.5"]) == 0
+    assert main(["demo", "--out", str(tmp_path)]) == 0
+    assert main(["demo", "--out", str(tmp_path), "--paper-settings"]) == 0
+    assert [c.field_percent for c in seen] == [12.5, DEFAULT_FIELD_PERCENT, None]
+    assert [c.px_per_deg for c in seen] == [DEFAULT_PX_PER_DEG] * 2 + [None]
+    for flag in (["--px-per-deg", "3"], ["--field-percent", "5"]):
+        assert main(["demo", "--out", str(tmp_path), "--paper-settings", *flag]) == 2
+        err = capsys.readouterr().err
+        assert "--paper-settings" in err and flag[0] in err
+    assert len(seen) == 3  # the refused runs never started
