@@ -15,8 +15,8 @@ caller evaluates the same expression: inside = ``abs(cursor - centre) * scale <=
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+import operator
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,8 +27,7 @@ from ._reaching_config import CONTACT_EPS_PX, TIME_EPS_S, ReachingConfig
 __all__ = ["QuietPlan", "quiet_advance", "quiet_plan"]
 
 
-@dataclass(frozen=True, slots=True)
-class QuietPlan:
+class QuietPlan(NamedTuple):
     """How the next steps of an active trial stay quiet.
 
     ``n_steps``: leading steps at which no time rule fires (the step after them, if
@@ -37,6 +36,9 @@ class QuietPlan:
     limit in rad at the start, px/rad and px at the target); ``inside``: its value on
     quiet steps. ``watch_field``: whether the field's state matters; ``field_on``: its
     value (tau_ext != 0) on quiet steps.
+
+    A named tuple (immutable, read by name): the trial loop makes one per engine tick,
+    and a frozen dataclass's construction cost several times as much.
     """
 
     n_steps: int
@@ -73,16 +75,20 @@ def quiet_plan(
     n = len(t_s)
     # Every time rule is monotone in t (a constant subtracted, then compared): for times
     # in order from the last step's on, none fires before the last one if none fires
-    # there. That is the common case and costs one comparison per rule.
-    if (
-        n
-        and t_s[0] >= state.t_last_s
-        and math.isfinite(t_s[0])
-        and math.isfinite(t_s[-1])
-        and (n == 1 or bool((t_s[1:] >= t_s[:-1]).all()))
-        and not _fires(state, cfg, float(t_s[-1]))
-    ):
-        return QuietPlan(n, *plan)
+    # there. That is the common case and costs one comparison per rule, on Python
+    # floats (``tolist``: the same values; a NaN fails the ordering's ``<=``, and with
+    # finite ends and in order every time is finite).
+    if n:
+        tl = t_s.tolist()
+        first, last = tl[0], tl[-1]
+        if (
+            first >= state.t_last_s
+            and math.isfinite(first)
+            and math.isfinite(last)
+            and (n == 1 or all(map(operator.le, tl[:-1], tl[1:])))
+            and not _fires(state, cfg, last)
+        ):
+            return QuietPlan(n, *plan)
     fire = np.asarray(_fires(state, cfg, t_s), dtype=bool) | np.zeros(n, dtype=bool)
     # A time the task refuses (not finite, or before the last step's) is its to refuse.
     fire |= ~np.isfinite(t_s)
@@ -111,7 +117,10 @@ def _fires(state: ReachState, cfg: ReachingConfig, t_s: Any) -> Any:
     fire = t_s - state.t_shown_s >= cfg.timeout_s - TIME_EPS_S
     if state.phase is Phase.IN_TARGET:
         assert state.t_entered_s is not None
-        fire = fire | (np.maximum(0.0, t_s - state.t_entered_s) >= cfg.dwell_s - TIME_EPS_S)
+        dwell = t_s - state.t_entered_s
+        # ReachState.dwell_s's max(0, .), elementwise for an array
+        dwell = np.maximum(0.0, dwell) if isinstance(dwell, np.ndarray) else max(0.0, dwell)
+        fire = fire | (dwell >= cfg.dwell_s - TIME_EPS_S)
     return fire
 
 
