@@ -9,8 +9,10 @@ be a train of spikes).
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
+from itertools import chain
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,15 +73,26 @@ def b_initial_state(model: BModel, q0_rad: float = 0.0) -> BState:
 def b_on_features(state: BState, row_norm: NDArray[np.float64], model: BModel) -> BState:
     """A new feature window: predict q_r, update its filtered derivative."""
     x = np.asarray(row_norm, dtype=np.float64).ravel()
-    row = tuple(float(v) for v in (x if model.inputs is None else x[list(model.inputs)]))
-    history = (row, *state.history)[: model.mlp.n_lags]
-    history = history + (history[-1],) * (model.mlp.n_lags - len(history))
-    q_r = float(model.mlp.predict(np.concatenate(history))[0])
+    row = tuple((x if model.inputs is None else x[list(model.inputs)]).tolist())
+    n_lags = model.mlp.n_lags
+    history = (row, *state.history)[:n_lags]
+    history = history + (history[-1],) * (n_lags - len(history))
+    # The lags newest first, as one vector (what np.concatenate(history) gives).
+    z = np.fromiter(chain.from_iterable(history), np.float64, n_lags * len(row))
+    q_r = model.mlp.predict_one(z)
     # The regression is unbounded: the intent never leaves the joint's range.
     q_r = min(max(q_r, -model.q_limit_rad), model.q_limit_rad)
-    deriv = FilteredDerivative(model.feature_step_s, model.derivative_cutoff_hz)
-    dq_r, z = deriv.step(q_r, state.deriv_z)
-    return replace(state, q_r_rad=q_r, dq_r_rad_s=float(dq_r), deriv_z=float(z), history=history)
+    dq_r, deriv_z = _derivative(model.feature_step_s, model.derivative_cutoff_hz).step(
+        q_r, state.deriv_z
+    )
+    # Built field by field, what replace(state, ...) gives (one per window, 25 Hz).
+    return BState(q_r, float(dq_r), state.q_f_rad, state.dq_f_rad_s, float(deriv_z), history)
+
+
+@functools.lru_cache(maxsize=8)
+def _derivative(step_s: float, cutoff_hz: float) -> FilteredDerivative:
+    """The filter of dq_r (its coefficients depend on the rates only: made once)."""
+    return FilteredDerivative(step_s, cutoff_hz)
 
 
 def b_step(state: BState, tau_ext_nm: float, model: BModel) -> tuple[BState, StepSignals]:

@@ -44,14 +44,27 @@ class MlpWeights:
 
     def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Predict q [rad] for inputs ``x`` of shape (n, n_in) or (n_in,)."""
-        z = (np.atleast_2d(np.asarray(x, dtype=np.float64)) - self.x_mean) / self.x_scale
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
-            z = z @ w + b
-            if i < last:
-                z = _activate(z, self.activation)
+        z = self._hidden(np.atleast_2d(np.asarray(x, dtype=np.float64)))
         y = z[:, 0] * self.y_scale + self.y_mean
         return y if np.ndim(x) == 2 else y[:1]
+
+    def predict_one(self, x: NDArray[np.float64]) -> float:
+        """``predict(x)[0]`` for one input ``x`` (n_in,) float64, as a float: the same
+        array operations in the same shapes (so the same BLAS calls and numbers), the
+        last scaling on the float (``tests/intent/test_mlp_predict.py``). The live loop
+        makes one prediction per 40 ms feature window."""
+        z = self._hidden(np.atleast_2d(x))
+        return float(float(z[0, 0]) * self.y_scale + self.y_mean)
+
+    def _hidden(self, x2: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The standardised inputs (n, n_in) through every layer: (n, 1)."""
+        z = (x2 - self.x_mean) / self.x_scale
+        ws, bs, act = self.weights, self.biases, self.activation
+        last = len(ws) - 1
+        for i in range(last):
+            z = _activate(z @ ws[i] + bs[i], act)
+        out: NDArray[np.float64] = z @ ws[last] + bs[last]
+        return out
 
     def to_dict(self) -> dict[str, Any]:
         return {
