@@ -170,17 +170,17 @@ class BController:
                                   q_f_prev_rad, watch, field, rows, template, cols)  # fmt: skip
         if not k:
             return k, status, None
-        self.state = BState(
-            st.q_r_rad, st.dq_r_rad_s, float(x[X_Q_F]), float(x[X_DQ_F]), st.deriv_z, st.history
-        )
+        xs, out = x.tolist(), self._out.tolist()  # the same values, as floats
+        q_f, dq_f = xs[X_Q_F], xs[X_DQ_F]
+        self.state = BState(st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, st.deriv_z, st.history)
         signals = StepSignals(
             q_r_rad=st.q_r_rad,
             dq_r_rad_s=st.dq_r_rad_s,
-            q_f_rad=self.state.q_f_rad,
-            dq_f_rad_s=self.state.dq_f_rad_s,
+            q_f_rad=q_f,
+            dq_f_rad_s=dq_f,
             tau_r_nm=0.0,
-            tau_f_nm=float(self._out[OUT_TAU_F]),
-            tau_ext_nm=float(self._out[OUT_TAU_EXT]),
+            tau_f_nm=out[OUT_TAU_F],
+            tau_ext_nm=out[OUT_TAU_EXT],
             k_nm_rad=k_b,
             d_nm_s_rad=d_b,
         )

@@ -3,6 +3,8 @@ step at a time (``step``) or a stretch of quiet steps at once (``run_stretch``).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -74,7 +76,7 @@ class MController:
         row = np.asarray(row_norm, dtype=np.float64)
         for i, ch in enumerate(self.channels):
             v = float(row[ch])
-            if not np.isfinite(v):
+            if not math.isfinite(v):
                 continue  # keep holding the last value; quality flags are the pipeline's job
             self.state[ST_E + i] = min(max(v, self._a_min), 1.0)
 
@@ -106,16 +108,16 @@ class MController:
 
     def _signals(self) -> StepSignals:
         """The signals of the last step (what ``step`` returns)."""
-        st, out = self.state, self.last
+        st, out = self.state.tolist(), self.last.tolist()  # the same values, as floats
         return StepSignals(
-            q_r_rad=float(st[ST_Q_R]),
-            dq_r_rad_s=float(st[ST_DQ_R]),
-            q_f_rad=float(st[ST_Q_F]),
-            dq_f_rad_s=float(st[ST_DQ_F]),
-            tau_r_nm=float(out[O_TAU_R]),
-            tau_f_nm=float(out[O_TAU_F]),
-            tau_ext_nm=float(out[O_TAU_EXT]),
-            k_nm_rad=float(out[O_K]),
-            d_nm_s_rad=float(out[O_D]),
-            activations=(float(out[O_A]), float(out[O_A + 1])),
+            q_r_rad=st[ST_Q_R],
+            dq_r_rad_s=st[ST_DQ_R],
+            q_f_rad=st[ST_Q_F],
+            dq_f_rad_s=st[ST_DQ_F],
+            tau_r_nm=out[O_TAU_R],
+            tau_f_nm=out[O_TAU_F],
+            tau_ext_nm=out[O_TAU_EXT],
+            k_nm_rad=out[O_K],
+            d_nm_s_rad=out[O_D],
+            activations=(out[O_A], out[O_A + 1]),
         )

@@ -126,8 +126,10 @@ class Trials(Activity):
             controller if hasattr(controller, "run_stretch") else None  # type: ignore[assignment]
         )
         self.watch = np.zeros(N_WATCH)  # the stretch's watch vector (server.intent.stretch)
+        self.watch_window: tuple[Any, ...] | None = None  # the plan's part of ``watch``
         self.signal_cols = np.zeros(0, dtype=np.int64)
         self.stretch_template: tuple[Any, np.ndarray] | None = None  # (key, row)
+        self.template_cols = (0, 0, 0)  # the rows' u_flex, u_ext, tick_compute_s columns
 
     @property
     def trial_index(self) -> int:
@@ -148,6 +150,8 @@ class Trials(Activity):
         self._t_start_s = t_s
         self.row_index = session.state_rows.index
         self.signal_cols = signal_columns(self.row_index)
+        idx = self.row_index
+        self.template_cols = (idx["u_flex"], idx["u_ext"], idx["tick_compute_s"])
         record_segment_start(
             session, self.step, t_s, pos=self.pos, resumed=self._resumed,
             normalizer=self._normalizer_record(session),

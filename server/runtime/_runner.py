@@ -135,12 +135,14 @@ class SessionRunner:
         was_paused = act.paused
         act.on_tick(ctx)
         if isinstance(act, Trials):
-            for r in act.results:
-                self.trials_done.add((act.step.block_index, r["trial_index"]))
             # "trial 3 of 4" on every page; "paused" when a lost source paused the block
             paused_changed = act.paused != was_paused
-            if len(act.results) != self._n_results or paused_changed:
-                self._n_results = len(act.results)
+            n_results = len(act.results)
+            if n_results != self._n_results or paused_changed:
+                # results only grow within an activity (begin() counts from 0 again)
+                for r in act.results[self._n_results :]:
+                    self.trials_done.add((act.step.block_index, r["trial_index"]))
+                self._n_results = n_results
                 if not act.done:
                     self.session_changed(ctx.t_s)
         if act.done:

@@ -50,6 +50,10 @@ if TYPE_CHECKING:
 __all__ = ["StretchController", "stretch_steps"]
 
 _NO_FIELD = np.zeros(1)  # the field argument when the block has none (never read)
+_W_PLAN_END = W_FIELD_ON + 1  # the watch entries W_WINDOW .. W_FIELD_ON come from the plan
+# QuietPlan's window fields in its order: window, centre, scale, limit, inside, field
+_PLAN_ORDER = (W_WINDOW, W_CENTRE_RAD, W_SCALE, W_LIMIT, W_INSIDE, W_FIELD_WATCH, W_FIELD_ON)
+assert tuple(range(W_WINDOW, _W_PLAN_END)) == _PLAN_ORDER
 
 
 class StretchSignals(StepSignalsLike, Protocol):
@@ -83,6 +87,9 @@ def stretch_steps(
     i = 0
     run_task = not (tr.waiting or tr.paused or tr.done)
     w = tr.watch
+    fv = tr.field_vector
+    field = fv if fv is not None else _NO_FIELD
+    w[W_START_RAD] = tr.config.start_rad
     while i < n:
         if tr.paused:
             _held_rows(tr, s, step_t_s[i:])
@@ -92,8 +99,8 @@ def stretch_steps(
             run_task = reference_ms(tr, s, float(step_t_s[i]), run_task)
             i += 1
             continue
-        rest = step_t_s[i:]
-        want, stop_last = len(rest), False
+        rest = step_t_s[i:] if i else step_t_s
+        want, stop_last = n - i, False
         tt = None
         if run_task:
             tt = rest - tr.task_clock.total_s  # task_clock.task_t, step by step
@@ -104,31 +111,20 @@ def stretch_steps(
                 continue
             if plan.n_steps < want:  # a time rule fires at step n_steps
                 want, stop_last = plan.n_steps + 1, True
-            w[W_WINDOW] = plan.window
-            w[W_CENTRE_RAD] = plan.centre_rad
-            w[W_SCALE] = plan.scale
-            w[W_LIMIT] = plan.limit
-            w[W_INSIDE] = plan.inside
-            w[W_FIELD_WATCH] = plan.watch_field
-            w[W_FIELD_ON] = plan.field_on
+            window = plan[1:]  # W_WINDOW .. W_FIELD_ON, in QuietPlan's order
+            if window != tr.watch_window:  # written when it changes (a trial's phase)
+                w[W_WINDOW:_W_PLAN_END] = window
+                tr.watch_window = window
         w[W_TASK] = run_task
         t_blk, rows = buf.reserve(want - stop_last)
         if len(rows) < want - stop_last:  # the buffer flushes before the rest
             want, stop_last = len(rows), False
         w[W_STOP_LAST] = stop_last
-        fv = tr.field_vector
         w[W_USE_FIELD] = fv is not None and st.target_visible
         w[W_TARGET_RAD] = st.target_rad
-        w[W_START_RAD] = tr.config.start_rad
         template = _stretch_template(tr, s) if len(rows) else _NO_FIELD
         k, status, sig = ctrl.run_stretch(
-            want,
-            float(tr.sig.q_f_rad),
-            w,
-            fv if fv is not None else _NO_FIELD,
-            rows,
-            template,
-            tr.signal_cols,
+            want, float(tr.sig.q_f_rad), w, field, rows, template, tr.signal_cols
         )
         quiet = k - 1 if status == STOP else k
         t_blk[:quiet] = rest[:quiet]
@@ -173,10 +169,11 @@ def _stretch_template(tr: Trials, s: LiveSession) -> NDArray[np.float64]:
     if cached is None or cached[0] != key:
         cached = tr.stretch_template = (key, _template(tr, s, tr.tau_ext_nm))
         return cached[1]
-    row, idx = cached[1], tr.row_index
-    row[idx["u_flex"]] = tr.u[0]  # what fill_state_row writes there
-    row[idx["u_ext"]] = tr.u[1]
-    row[idx["tick_compute_s"]] = s.last_tick_compute_s
+    row = cached[1]
+    i_flex, i_ext, i_compute = tr.template_cols
+    row[i_flex] = tr.u[0]  # what fill_state_row writes there
+    row[i_ext] = tr.u[1]
+    row[i_compute] = s.last_tick_compute_s
     return row
 
 

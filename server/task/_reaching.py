@@ -131,24 +131,45 @@ def abort_trial(state: ReachState, t_s: float, reason: str) -> Result:
     return replace(state, phase=Phase.ABORTED, t_last_s=t_s, t_end_s=t_s, field_on=False), events
 
 
+# The slots' own setters: a frozen dataclass's __init__ sets each field through
+# object.__setattr__, which cost as much again as these direct calls.
+(
+    _set_phase,
+    _set_trial,
+    _set_target_index,
+    _set_target_rad,
+    _set_t_last_s,
+    _set_t_trial_start_s,
+    _set_t_at_start_s,
+    _set_t_shown_s,
+    _set_t_entered_s,
+    _set_entries,
+    _set_near_misses,
+    _set_field_on,
+    _set_t_end_s,
+) = (getattr(ReachState, name).__set__ for name in ReachState.__slots__)
+assert ReachState.__slots__ == tuple(f for f in ReachState.__dataclass_fields__)
+
+
 def _at(s: ReachState, t_s: float) -> ReachState:
     """``s`` with ``t_last_s = t_s``, what ``replace(s, t_last_s=t_s)`` gives. Every step
-    (1 kHz) makes one; the generic ``replace`` cost more than the step's own logic."""
-    return ReachState(
-        s.phase,
-        s.trial,
-        s.target_index,
-        s.target_rad,
-        t_s,
-        s.t_trial_start_s,
-        s.t_at_start_s,
-        s.t_shown_s,
-        s.t_entered_s,
-        s.entries,
-        s.near_misses,
-        s.field_on,
-        s.t_end_s,
-    )
+    (1 kHz) or stretch makes one; the generic ``replace`` cost more than the step's own
+    logic, so the copy is made slot by slot (``tests/task/test_reaching_copies.py``)."""
+    new = object.__new__(ReachState)
+    _set_phase(new, s.phase)
+    _set_trial(new, s.trial)
+    _set_target_index(new, s.target_index)
+    _set_target_rad(new, s.target_rad)
+    _set_t_last_s(new, t_s)
+    _set_t_trial_start_s(new, s.t_trial_start_s)
+    _set_t_at_start_s(new, s.t_at_start_s)
+    _set_t_shown_s(new, s.t_shown_s)
+    _set_t_entered_s(new, s.t_entered_s)
+    _set_entries(new, s.entries)
+    _set_near_misses(new, s.near_misses)
+    _set_field_on(new, s.field_on)
+    _set_t_end_s(new, s.t_end_s)
+    return new
 
 
 def reaching_step(

@@ -95,3 +95,18 @@ def test_same_states_and_events_as_the_copying_rest(
     phases = {s.phase for s, _ in new}
     assert {Phase.REST, Phase.REACHING} <= phases
     assert any(s.t_at_start_s is not None for s, _ in new)
+
+
+def test_at_is_replace_of_the_clock() -> None:
+    """``_at`` copies slot by slot: equal to ``replace(s, t_last_s=t)`` field by field
+    (every field set apart from its default), a new object, the original unchanged."""
+    s = ReachState(Phase.IN_TARGET, 3, 1, 0.25, 5.0, 1.0, 1.25, 1.5, 4.5, 2, 1, True, None)
+    for state in (s, replace(s, t_end_s=7.0, field_on=False), ReachState()):
+        new = reaching._at(state, 6.5)
+        assert new == replace(state, t_last_s=6.5) and new is not state
+        for name in ReachState.__slots__:
+            expected = 6.5 if name == "t_last_s" else getattr(state, name)
+            assert getattr(new, name) is expected or getattr(new, name) == expected, name
+        assert state.t_last_s != 6.5
+        with pytest.raises(AttributeError):
+            new.t_last_s = 1.0  # type: ignore[misc]
