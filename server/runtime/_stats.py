@@ -25,7 +25,9 @@ class Histogram:
         self.bin_s = float(bin_s)
         self.n_bins = int(np.ceil(max_s / bin_s))
         self.max_s = self.n_bins * self.bin_s
-        self._counts = np.zeros(self.n_bins + 1, dtype=np.int64)
+        # A list: the loop adds twice per tick, and a Python int item is cheaper to
+        # increment than a numpy one; counts() hands out an int64 array.
+        self._counts = [0] * (self.n_bins + 1)
         self.count = 0
         self.total_s = 0.0
         self.peak_s = 0.0
@@ -51,13 +53,13 @@ class Histogram:
 
     def counts(self) -> np.ndarray:
         """A copy of the bin counts (``n_bins`` bins, then the overflow bin)."""
-        return self._counts.copy()
+        return np.array(self._counts, dtype=np.int64)
 
     def mean(self) -> float:
         return self.total_s / self.count if self.count else float("nan")
 
     def reset(self) -> None:
-        self._counts[:] = 0
+        self._counts = [0] * (self.n_bins + 1)
         self.count = 0
         self.total_s = 0.0
         self.peak_s = 0.0

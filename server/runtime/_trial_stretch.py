@@ -103,7 +103,8 @@ def stretch_steps(
         want, stop_last = n - i, False
         tt = None
         if run_task:
-            tt = rest - tr.task_clock.total_s  # task_clock.task_t, step by step
+            paused_s = tr.task_clock.total_s  # task_clock.task_t, step by step
+            tt = rest - paused_s if paused_s else rest  # t - 0.0 is t, to the bit
             plan = quiet_plan(st, tr.config, tt)
             if plan is None:
                 run_task = reference_ms(tr, s, float(rest[0]), run_task)
