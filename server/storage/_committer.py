@@ -66,6 +66,9 @@ class Committer:
         self.failure: BaseException | None = None
         self.commits = 0
         self.max_commit_s = 0.0  # longest transaction incl. any WAL checkpoint it triggered
+        # CPU time of the writer thread [s] (thread_time: a profile of the loop's thread
+        # does not see it, yet it shares the process's cores with the loop)
+        self.cpu_s = 0.0
         self.committed = dict.fromkeys(streams, 0)
         self._pending: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in streams}
         self._drop_lock = threading.Lock()
@@ -85,6 +88,7 @@ class Committer:
             return self._dropped[0], self._dropped[1]
 
     def run(self) -> None:
+        cpu0 = time.thread_time()
         try:
             conn = connect(self._db_path)
         except BaseException as exc:
@@ -93,6 +97,7 @@ class Committer:
         next_commit = time.monotonic() + self._interval_s
         try:
             while True:
+                self.cpu_s = time.thread_time() - cpu0
                 delay = next_commit - time.monotonic()
                 if delay > 0:
                     self.wake.wait(delay)
@@ -110,6 +115,7 @@ class Committer:
                     return
         finally:
             conn.close()
+            self.cpu_s = time.thread_time() - cpu0
 
     def _chunks(self) -> Iterator[SampleBatch]:
         for stream, parts in self._pending.items():

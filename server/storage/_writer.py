@@ -58,6 +58,7 @@ class WriterStats:
     commits: int
     max_commit_s: float  # longest commit [s] (a kill during it loses that much more)
     failed: bool
+    cpu_s: float = 0.0  # CPU time of the writer thread so far [s]
 
 
 class SessionWriter:
@@ -236,7 +237,14 @@ class SessionWriter:
         batches, rows = e.dropped()
         failed = e.failure is not None
         return WriterStats(
-            self.backlog, batches, rows, dict(e.committed), e.commits, e.max_commit_s, failed
+            self.backlog,
+            batches,
+            rows,
+            dict(e.committed),
+            e.commits,
+            e.max_commit_s,
+            failed,
+            e.cpu_s,
         )
 
     @property
