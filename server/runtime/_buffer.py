@@ -2,7 +2,8 @@
 
 The loop writes one row per 1 ms step into a preallocated array (no allocation per
 row); every ``flush_rows`` rows (or on demand) a copy goes to the sink as
-``(t_s (n,), {column: (n,)})``, the form ``SessionWriter.append_samples`` takes.
+``(t_s (n,), rows (n, columns))``, the row block ``SessionWriter.append_rows`` takes
+(one copy of the block, not one array per column: the hand-off runs every few ticks).
 """
 
 from __future__ import annotations
@@ -11,14 +12,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-Sink = Callable[[np.ndarray, dict[str, np.ndarray]], None]
+Sink = Callable[[np.ndarray, np.ndarray], None]  # (t_s (n,), rows (n, columns)), both copies
 
 
 class RowBuffer:
     """Fixed-column float64 row buffer with batched hand-off.
 
-    ``columns`` the column names (``t_s`` excluded); ``sink(t_s, columns)`` receives
-    copies. ``rows_total`` counts every row ever written (tests count samples).
+    ``columns`` the column names (``t_s`` excluded); ``sink(t_s, rows)`` receives
+    copies, ``rows`` with the columns in ``columns``' order. ``rows_total`` counts
+    every row ever written (tests count samples).
     """
 
     def __init__(self, columns: Sequence[str], sink: Sink, flush_rows: int = 20) -> None:
@@ -72,8 +74,7 @@ class RowBuffer:
         if n == 0:
             return
         self._n = 0
-        rows = self._rows[:n].copy()
-        self._sink(self._t[:n].copy(), {name: rows[:, i] for i, name in enumerate(self.columns)})
+        self._sink(self._t[:n].copy(), self._rows[:n].copy())
 
     def __len__(self) -> int:
         return self._n

@@ -23,7 +23,7 @@ from server.runtime._buffer import RowBuffer
 from server.runtime._faults import FaultLog
 from server.runtime._streams import CUE_COLUMNS
 from server.runtime.payloads import Event, Payload, Progress, make_event, make_progress
-from server.storage import SessionStore, SessionWriter, state_schema
+from server.storage import SampleBatch, SessionStore, SessionWriter, state_schema
 from server.task import ProtocolPlan
 
 FLUSH_S = 0.04  # hand-off period of buffered samples to the writer [s]
@@ -73,6 +73,20 @@ def block_result(rows: Any, n_trials: int) -> dict[str, Any]:
     }
 
 
+def _last_t(times: list[np.ndarray]) -> float:
+    """The latest of the last times of ``times`` [s] (NaN if all are empty): a fault's time."""
+    return max((float(t[-1]) for t in times if len(t)), default=math.nan)
+
+
+def _joined(stream: str, parts: list[tuple[np.ndarray, np.ndarray]]) -> SampleBatch:
+    """A stream's buffered ``(t_s, rows)`` parts as one block (copies of the rows: a
+    source may reuse its arrays; the times were made by the session itself)."""
+    if len(parts) == 1:
+        return stream, parts[0][0], np.array(parts[0][1], dtype=np.float64)
+    t = np.concatenate([p[0] for p in parts])
+    return stream, t, np.concatenate([p[1] for p in parts], axis=0, dtype=np.float64)
+
+
 class LiveSession:
     """State of the open session (used on the loop thread under the engine lock)."""
 
@@ -120,6 +134,8 @@ class LiveSession:
         self.progress: dict[str, Progress] = {}
         self.last_progress: Progress | None = None
         self.resume_point: Any = None
+        # Row blocks of full row buffers, waiting for the next hand-off (maybe_flush).
+        self._held: list[SampleBatch] = []
         self.state_rows = RowBuffer(STATE_NAMES, self._sink("state"), flush_rows=256)
         self.cue_rows = RowBuffer([c.name for c in CUE_COLUMNS], self._sink("cue"), flush_rows=256)
         self._chunks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -139,23 +155,33 @@ class LiveSession:
 
     # ----- samples ----------------------------------------------------------------------
 
-    def _sink(self, stream: str) -> Callable[[np.ndarray, dict[str, np.ndarray]], None]:
-        def sink(t_s: np.ndarray, columns: dict[str, np.ndarray]) -> None:
-            self.append(stream, t_s, columns)
+    def _sink(self, stream: str) -> Callable[[np.ndarray, np.ndarray], None]:
+        held = self._held  # the list flush_rows empties in place
+
+        def sink(t_s: np.ndarray, rows: np.ndarray) -> None:
+            held.append((stream, t_s, rows))
 
         return sink
 
-    def append(self, stream: str, t_s: np.ndarray, columns: dict[str, np.ndarray]) -> None:
-        """Queue rows for storage (never raises; failures are faults)."""
+    def append_rows(self, batches: list[SampleBatch]) -> None:
+        """Queue row blocks ``(stream, t_s (n,), rows (n, columns))`` for storage in one
+        writer call (never raises; failures are faults). The arrays are handed over."""
         try:
-            ok = self.writer.append_samples(stream, t_s, columns)
+            ok = self.writer.append_rows(batches)
         except Exception as exc:
-            self.faults.record("storage", float(t_s[-1]) if len(t_s) else math.nan, str(exc))
+            if len(batches) > 1:  # one stream's bad block must not lose the others'
+                for batch in batches:
+                    self.append_rows([batch])
+                return
+            self.faults.record("storage", _last_t([batches[0][1]]), str(exc))
             return
         if ok:
-            self.samples_written[stream] = self.samples_written.get(stream, 0) + len(t_s)
+            for stream, t_s, _ in batches:
+                self.samples_written[stream] = self.samples_written.get(stream, 0) + len(t_s)
         else:
-            self.faults.record("storage_queue_full", float(t_s[-1]), f"{stream} batch dropped")
+            streams = ", ".join(b[0] for b in batches)
+            t_last = _last_t([b[1] for b in batches])
+            self.faults.record("storage_queue_full", t_last, f"{streams} batch dropped")
 
     def _buffer(self, stream: str, t_s: np.ndarray, values: np.ndarray) -> None:
         self._chunks.setdefault(stream, []).append((t_s, values))
@@ -183,14 +209,23 @@ class LiveSession:
             self.flush_rows()
 
     def flush_rows(self) -> None:
+        """Hand every buffered row and sample to the writer now, in one call: the row
+        buffers' blocks and each stream's chunks joined (copies: a source may reuse
+        its arrays)."""
         self.state_rows.flush()
         self.cue_rows.flush()
-        chunks, self._chunks = self._chunks, {}
-        for stream, parts in chunks.items():
-            t = np.concatenate([p[0] for p in parts])
-            v = np.concatenate([p[1] for p in parts], axis=0)
-            prefix = "emg" if stream == "emg" else "rms"
-            self.append(stream, t, {f"{prefix}_{i}": v[:, i] for i in range(v.shape[1])})
+        batches = self._held[:]
+        self._held.clear()
+        if self._chunks:
+            chunks, self._chunks = self._chunks, {}
+            for stream, parts in chunks.items():
+                try:
+                    batches.append(_joined(stream, parts))
+                except Exception as exc:  # parts that do not fit together: that stream's fault
+                    t_last = _last_t([p[0] for p in parts])
+                    self.faults.record("storage", t_last, f"{stream}: {exc}")
+        if batches:
+            self.append_rows(batches)
 
     # ----- events and progress ----------------------------------------------------------
 

@@ -58,7 +58,7 @@ from server.storage._schema import (
 )
 from server.storage._store import SessionStore
 from server.storage._tables import TABLES
-from server.storage._writer import SessionWriter, WriterStats
+from server.storage._writer import SampleBatch, SessionWriter, WriterStats
 
 __all__ = [
     "SAMPLES_DROPPED",
@@ -82,6 +82,7 @@ __all__ = [
     "ParticipantExistsError",
     "ParticipantNotFoundError",
     "ResumePoint",
+    "SampleBatch",
     "SessionExistsError",
     "SessionIdError",
     "SessionInfo",

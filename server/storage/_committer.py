@@ -30,7 +30,8 @@ from server.storage._errors import StorageWriterError
 from server.storage._records import SAMPLES_DROPPED, Event
 from server.storage._sqlite import connect
 
-SampleBatch = tuple[str, np.ndarray, np.ndarray]  # stream, t_s (n,), values (columns, n)
+SampleBatch = tuple[str, np.ndarray, np.ndarray]  # stream, t_s (n,), rows (n, columns)
+SampleGroup = tuple[SampleBatch, ...]  # one item of the sample queue (one producer call)
 
 
 @dataclass(slots=True)
@@ -48,7 +49,7 @@ class Committer:
         self,
         db_path: Path,
         streams: list[str],
-        samples: queue.Queue[SampleBatch],
+        samples: queue.SimpleQueue[SampleGroup],
         durable: queue.SimpleQueue[Durable],
         *,
         interval_s: float,
@@ -76,10 +77,10 @@ class Committer:
         self._dropped_recorded = 0
         self._last_t: float | None = None
 
-    def count_drop(self, rows: int) -> None:
+    def count_drop(self, rows: int, batches: int = 1) -> None:
         """Called by the producer when the sample queue was full."""
         with self._drop_lock:
-            self._dropped[0] += 1
+            self._dropped[0] += batches
             self._dropped[1] += rows
 
     def dropped(self) -> tuple[int, int]:
@@ -103,8 +104,9 @@ class Committer:
                     self.wake.wait(delay)
                 self.wake.clear()
                 durable = _drain(self._durable)
-                for stream, t, v in _drain(self._samples):
-                    self._pending[stream].append((t, v))
+                for group in _drain(self._samples):
+                    for stream, t, v in group:
+                        self._pending[stream].append((t, v))
                 stop = self.closing and self._durable.empty()
                 now = time.monotonic()
                 if durable or stop or now >= next_commit:
@@ -118,14 +120,19 @@ class Committer:
             self.cpu_s = time.thread_time() - cpu0
 
     def _chunks(self) -> Iterator[SampleBatch]:
+        """Each stream's pending rows as chunks of at most ``max_rows``: ``(stream,
+        t_s (n,), rows (n, columns))``, rows in arrival order."""
         for stream, parts in self._pending.items():
             if not parts:
                 continue
-            t = np.concatenate([p[0] for p in parts])
-            v = np.concatenate([p[1] for p in parts], axis=1)
+            if len(parts) == 1:
+                t, v = parts[0]
+            else:
+                t = np.concatenate([p[0] for p in parts])
+                v = np.concatenate([p[1] for p in parts], axis=0)
             parts.clear()
             for i in range(0, t.shape[0], self._max_rows):
-                yield stream, t[i : i + self._max_rows], v[:, i : i + self._max_rows]
+                yield stream, t[i : i + self._max_rows], v[i : i + self._max_rows]
 
     def _dropped_op(self) -> w.Op | None:
         batches, rows = self.dropped()
@@ -148,7 +155,7 @@ class Committer:
                 conn.execute("PRAGMA synchronous=FULL")
             conn.execute("BEGIN IMMEDIATE")
             for stream, t, v in self._chunks():
-                w.insert_chunk(conn, stream, t, v)
+                w.insert_chunk(conn, stream, t, v.T)
                 counts[stream] += t.shape[0]
                 t_max = float(t.max())
                 self._last_t = t_max if self._last_t is None else max(self._last_t, t_max)

@@ -70,7 +70,9 @@ def _text(value: object, field: str) -> str:
 def insert_chunk(
     conn: sqlite3.Connection, stream: str, t_s: np.ndarray, values: np.ndarray
 ) -> None:
-    """One chunk row: ``t_s`` (n,) and ``values`` (columns, n), both float64."""
+    """One chunk row: ``t_s`` (n,) and ``values`` (columns, n), both float64; the blob
+    holds ``values`` column by column whatever its memory layout (a transposed view of
+    row-major rows is copied into that order by ``tobytes``)."""
     conn.execute(
         insert_sql(stream, ("t0_s", "t1_s", "n_rows", "t_blob", "data_blob")),
         (

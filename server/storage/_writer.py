@@ -1,13 +1,15 @@
 """SessionWriter: batched, append-only writes off the real-time loop.
 
 The loop calls ``append_samples`` (copies the arrays, one non-blocking queue put)
-and the durable calls (``append_event``, ``end_trial``, ``append_answers`` ...),
-which serialise their record on the caller's thread and return a Future. A
-background thread owns the only write connection and every
-``commit_interval_s`` (default 50 ms) commits the queued samples as one chunk
-per stream with ``synchronous=NORMAL``. When durable records are queued it
-commits at once: pending samples first, then the records, in one transaction
-with ``synchronous=FULL``; their futures resolve only after that commit.
+or ``append_rows`` (several streams' row blocks in one put, taken over without a
+copy: the runtime's hand-off, once per flush period) and the durable calls
+(``append_event``, ``end_trial``, ``append_answers`` ...), which serialise their
+record on the caller's thread and return a Future. A background thread owns the
+only write connection and every ``commit_interval_s`` (default 50 ms) commits the
+queued samples as one chunk per stream with ``synchronous=NORMAL``. When durable
+records are queued it commits at once: pending samples first, then the records,
+in one transaction with ``synchronous=FULL``; their futures resolve only after
+that commit.
 
 So a SIGKILL loses only what was still queued or pending: at most about one
 commit interval of samples (plus the writer's lag) and no record whose future
@@ -17,6 +19,7 @@ blocks), counted, and a ``samples_dropped`` event is written with the counts.
 
 from __future__ import annotations
 
+import math
 import queue
 import threading
 from collections.abc import Callable, Mapping, Sequence
@@ -27,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from server.storage import _sql_write as w
-from server.storage._committer import Committer, Durable, SampleBatch
+from server.storage._committer import Committer, Durable, SampleBatch, SampleGroup
 from server.storage._errors import StorageSchemaError, StorageWriterError
 from server.storage._records import (
     TRIAL_START,
@@ -61,6 +64,18 @@ class WriterStats:
     cpu_s: float = 0.0  # CPU time of the writer thread so far [s]
 
 
+def all_finite(x: np.ndarray) -> bool:
+    """True if every element of the float64 vector ``x`` is finite.
+
+    A NaN or an infinity makes the sum of squares non-finite, so a finite ``x @ x``
+    proves ``x`` finite in one call (~0.5 us against ~2.5 us for ``isfinite().all()``,
+    which the loop's hand-off paid per stream); only a non-finite one (a bad value, or
+    an overflow past 1e154, which numpy warns of) needs the element-wise check that
+    decides.
+    """
+    return math.isfinite(x.dot(x)) or bool(np.isfinite(x).all())
+
+
 class SessionWriter:
     """Background writer of one session (see module docstring).
 
@@ -84,8 +99,14 @@ class SessionWriter:
         if queue_batches < 1 or max_chunk_rows < 1 or not commit_interval_s > 0:
             raise ValueError("queue_batches, max_chunk_rows and commit_interval_s must be > 0")
         self._schemas = dict(store.streams)
-        self._name_sets = {k: frozenset(s.names) for k, s in self._schemas.items()}
-        self._samples: queue.Queue[SampleBatch] = queue.Queue(queue_batches)
+        self._names = {k: s.names for k, s in self._schemas.items()}
+        self._name_sets = {k: frozenset(n) for k, n in self._names.items()}
+        self._widths = {k: len(n) for k, n in self._names.items()}
+        # A SimpleQueue bounded here, not a Queue(maxsize): its put takes no Python-level
+        # lock or condition (a Queue put cost the loop ~8 us). With one producer (the
+        # loop) the bound is exact; another producer can pass it by its own puts at most.
+        self._queue_batches = queue_batches
+        self._samples: queue.SimpleQueue[SampleGroup] = queue.SimpleQueue()
         self._durable: queue.SimpleQueue[Durable] = queue.SimpleQueue()
         self._wait_timeout_s = wait_timeout_s
         self._wall = wall_clock
@@ -120,11 +141,11 @@ class SessionWriter:
         the batch was dropped (counted and recorded as a ``samples_dropped`` event).
         """
         self._check_open()
-        names = self._schemas[stream].names if stream in self._schemas else None
+        names = self._names.get(stream)
         if names is None:
             raise StorageSchemaError(f"unknown stream {stream!r}; declared: {list(self._schemas)}")
         t = np.array(t_s, dtype=np.float64, ndmin=1)
-        if t.ndim != 1 or not np.isfinite(t).all():
+        if t.ndim != 1 or not all_finite(t):
             raise StorageSchemaError(f"stream {stream!r}: t_s must be finite, shape (n,)")
         if columns.keys() != self._name_sets[stream]:
             got = set(columns)
@@ -132,20 +153,55 @@ class SessionWriter:
                 f"stream {stream!r}: missing columns {sorted(self._name_sets[stream] - got)},"
                 f" unexpected {sorted(got - self._name_sets[stream])}"
             )
-        values = np.empty((len(names), t.shape[0]))
+        values = np.empty((t.shape[0], len(names)))
         for i, name in enumerate(names):
             try:
-                values[i] = columns[name]
+                values[:, i] = columns[name]
             except (ValueError, TypeError):
                 raise StorageSchemaError(
                     f"stream {stream!r} column {name!r}: expected {t.shape[0]} numbers"
                     f" (or one scalar), got shape {np.shape(columns[name])}"
                 ) from None
-        try:
-            self._samples.put_nowait((stream, t, values))
-        except queue.Full:
-            self._engine.count_drop(t.shape[0])
+        return self._put(((stream, t, values),), t.shape[0])
+
+    def append_rows(self, batches: Sequence[SampleBatch]) -> bool:
+        """Queue row blocks of one or more streams as one item: ``(stream, t_s, rows)``
+        each, ``t_s`` (n,) float64 [s] and ``rows`` (n, columns) float64 with the
+        columns in the schema's order (``StreamSchema.names``).
+
+        The arrays are taken over, not copied: the caller must not change them after
+        the call (the runtime hands fresh copies). Checks every batch before queueing
+        any (a StorageSchemaError names the stream and what is wrong); never blocks.
+        Returns False if the queue was full and the whole call was dropped (each batch
+        counted, as ``append_samples`` counts its one).
+        """
+        self._check_open()
+        rows_total = 0
+        for stream, t, rows in batches:
+            width = self._widths.get(stream)
+            if width is None:
+                raise StorageSchemaError(
+                    f"unknown stream {stream!r}; declared: {list(self._schemas)}"
+                )
+            if not isinstance(t, np.ndarray) or t.dtype != np.float64 or t.ndim != 1:
+                raise StorageSchemaError(f"stream {stream!r}: t_s must be float64, shape (n,)")
+            if not all_finite(t):
+                raise StorageSchemaError(f"stream {stream!r}: t_s must be finite, shape (n,)")
+            n = t.shape[0]
+            shape_ok = isinstance(rows, np.ndarray) and rows.shape == (n, width)
+            if not shape_ok or rows.dtype != np.float64:
+                raise StorageSchemaError(
+                    f"stream {stream!r}: rows must be float64 of shape ({n}, {width}),"
+                    f" got {getattr(rows, 'dtype', type(rows).__name__)} {np.shape(rows)}"
+                )
+            rows_total += n
+        return self._put(tuple(batches), rows_total)
+
+    def _put(self, group: SampleGroup, rows: int) -> bool:
+        if self._samples.qsize() >= self._queue_batches:
+            self._engine.count_drop(rows, len(group))
             return False
+        self._samples.put(group)
         return True
 
     # ----- durable records -----------------------------------------------------------------

@@ -148,6 +148,7 @@ def test_storage_failure_is_counted_and_the_loop_goes_on(rig) -> None:
         raise OSError("disk full (test)")
 
     writer.append_samples = broken  # type: ignore[method-assign]
+    writer.append_rows = broken  # type: ignore[method-assign]
     writer.append_event = broken  # type: ignore[method-assign]
     ticks0 = rig.engine.loop.ticks
     rig.hand.run(rig.engine, 1.0)

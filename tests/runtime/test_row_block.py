@@ -12,8 +12,8 @@ from server.runtime._buffer import RowBuffer
 def _batches() -> tuple[RowBuffer, list[tuple[bytes, bytes]]]:
     got: list[tuple[bytes, bytes]] = []
 
-    def sink(t_s: np.ndarray, cols: dict[str, np.ndarray]) -> None:
-        got.append((t_s.tobytes(), np.column_stack([cols["a"], cols["b"]]).tobytes()))
+    def sink(t_s: np.ndarray, rows: np.ndarray) -> None:
+        got.append((t_s.tobytes(), rows.tobytes()))
 
     return RowBuffer(["a", "b"], sink, flush_rows=7), got
 

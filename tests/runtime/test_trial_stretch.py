@@ -52,9 +52,9 @@ class _Writer:
     def __init__(self) -> None:
         self.log: list[Any] = []
 
-    def append_samples(self, stream: str, t_s: np.ndarray, cols: dict[str, np.ndarray]) -> bool:
-        arrays = {k: v.tobytes() for k, v in cols.items()}
-        self.log.append(("samples", stream, t_s.tobytes(), arrays))
+    def append_rows(self, batches: list[tuple[str, np.ndarray, np.ndarray]]) -> bool:
+        for stream, t_s, rows in batches:
+            self.log.append(("samples", stream, t_s.tobytes(), rows.tobytes()))
         return True
 
     def append_event(self, kind: str, t_s: Any, **kw: Any) -> None:
