@@ -67,14 +67,21 @@ def _text(value: object, field: str) -> str:
     return value
 
 
+_CHUNK_COLUMNS = ("t0_s", "t1_s", "n_rows", "t_blob", "data_blob")
+_CHUNK_SQL: dict[str, str] = {}  # stream -> its chunk INSERT
+
+
 def insert_chunk(
     conn: sqlite3.Connection, stream: str, t_s: np.ndarray, values: np.ndarray
 ) -> None:
     """One chunk row: ``t_s`` (n,) and ``values`` (columns, n), both float64; the blob
     holds ``values`` column by column whatever its memory layout (a transposed view of
     row-major rows is copied into that order by ``tobytes``)."""
+    sql = _CHUNK_SQL.get(stream)
+    if sql is None:  # built once per stream, not per chunk
+        sql = _CHUNK_SQL[stream] = insert_sql(stream, _CHUNK_COLUMNS)
     conn.execute(
-        insert_sql(stream, ("t0_s", "t1_s", "n_rows", "t_blob", "data_blob")),
+        sql,
         (
             float(t_s.min()),
             float(t_s.max()),

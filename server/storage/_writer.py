@@ -64,6 +64,9 @@ class WriterStats:
     cpu_s: float = 0.0  # CPU time of the writer thread so far [s]
 
 
+_F64 = np.dtype(np.float64)  # a dtype compares faster with a dtype than with the type
+
+
 def all_finite(x: np.ndarray) -> bool:
     """True if every element of the float64 vector ``x`` is finite.
 
@@ -183,13 +186,13 @@ class SessionWriter:
                 raise StorageSchemaError(
                     f"unknown stream {stream!r}; declared: {list(self._schemas)}"
                 )
-            if not isinstance(t, np.ndarray) or t.dtype != np.float64 or t.ndim != 1:
+            if not isinstance(t, np.ndarray) or t.dtype != _F64 or t.ndim != 1:
                 raise StorageSchemaError(f"stream {stream!r}: t_s must be float64, shape (n,)")
             if not all_finite(t):
                 raise StorageSchemaError(f"stream {stream!r}: t_s must be finite, shape (n,)")
             n = t.shape[0]
             shape_ok = isinstance(rows, np.ndarray) and rows.shape == (n, width)
-            if not shape_ok or rows.dtype != np.float64:
+            if not shape_ok or rows.dtype != _F64:
                 raise StorageSchemaError(
                     f"stream {stream!r}: rows must be float64 of shape ({n}, {width}),"
                     f" got {getattr(rows, 'dtype', type(rows).__name__)} {np.shape(rows)}"
