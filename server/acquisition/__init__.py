@@ -18,6 +18,7 @@ from ._source import (
     SourceStateError,
     default_channel_names,
 )
+from ._synth_stream import TickEmgSynth
 from .keyboard import (
     KeyboardMouseConfig,
     KeyboardMouseSource,
@@ -59,6 +60,7 @@ __all__ = [
     "SynthState",
     "SyntheticEmgConfig",
     "SyntheticSource",
+    "TickEmgSynth",
     "VirtualEmgInput",
     "VirtualEmgInputError",
     "crosstalk_matrix",

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 Clock = Callable[[], float]
+_set = object.__setattr__  # how a frozen dataclass sets its fields
 
 
 class SourceError(OSError):
@@ -46,6 +47,15 @@ class EmgChunk:
                 f"EmgChunk: need t_s (n,) and samples (n, c), got {self.t_s.shape} "
                 f"and {self.samples.shape}"
             )
+
+    @classmethod
+    def trusted(cls, t_s: np.ndarray, samples: np.ndarray) -> EmgChunk:
+        """A chunk of arrays its maker guarantees to be (n,) and (n, c) float64 (a
+        compiled read's own outputs): the shape check of ``__post_init__`` skipped."""
+        chunk = object.__new__(cls)
+        _set(chunk, "t_s", t_s)
+        _set(chunk, "samples", samples)
+        return chunk
 
     @classmethod
     def empty(cls, n_channels: int) -> EmgChunk:

@@ -9,13 +9,20 @@ samples are bit for bit those of the numpy version (tested against it).
 
 The two source-to-channel sums stay numpy matmuls in ``_synth_model``: BLAS may
 sum (and fuse) in another order than a hand loop, and int8 rounding would turn
-such last-bit differences into rare count flips.
+such last-bit differences into rare count flips. The fused read of a two-source
+stream (``tick_emg``, for ``_synth_stream.TickEmgSynth``) computes them as one fused
+multiply-add per entry (``mix_two``) only in an order measured at run time to equal
+numpy's matmul for that chunk size.
 """
 
 from __future__ import annotations
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 
 @numba.njit(cache=True)
@@ -95,3 +102,119 @@ def add_noise_and_quantize(
                 elif v > hi:
                     v = hi
             x[i, k] = v
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    """a * b + c rounded once (LLVM's fma: the hardware instruction, or libm's exact one)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()] * 3)
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def mix_two(p: np.ndarray, mix: np.ndarray, form: int) -> np.ndarray:
+    """``p @ mix`` for p (n, 2), mix (2, nc) as one fused multiply-add per entry:
+    form 0 ``fma(p1, m1, p0 * m0)``, form 1 ``fma(p0, m0, p1 * m1)``. These are the
+    two orders a BLAS kernel uses for an inner dimension of 2; which one numpy's
+    matmul takes for a given n is measured at run time (``_synth_stream``), never
+    assumed."""
+    n = p.shape[0]
+    nc = mix.shape[1]
+    x = np.empty((n, nc))
+    for i in range(n):
+        a, b = p[i, 0], p[i, 1]
+        for k in range(nc):
+            if form == 0:
+                x[i, k] = _fma(b, mix[1, k], a * mix[0, k])
+            else:
+                x[i, k] = _fma(a, mix[0, k], b * mix[1, k])
+    return x
+
+
+# Slots of the fused read's packed arguments (``tick_emg``): floats F, counters C.
+F_T0, F_FS, F_FS_DT, F_SCALE, F_GAIN, F_SIG_NOISE, F_FLOOR, F_LO, F_HI = range(9)
+N_F = 9
+C_J, C_K0, C_NDRIVES, C_ZPOS, C_PACKET, C_QUANT, C_STARTED = range(7)
+N_C = 7
+TICK_DONE, TICK_START, TICK_NORMALS, TICK_UNFUSED = 0, 1, 2, 3
+
+
+@numba.njit(cache=True)
+def tick_drives(
+    j0: int, n: int, fs_hz: float, fs_dt: float, t0_s: float, k0: int,
+    drives: np.ndarray, n_drives: int,
+) -> tuple[np.ndarray, np.ndarray, int]:  # fmt: skip
+    """The EMG samples ``j0 .. j0 + n - 1`` of drives given per tick of ``dt``: their
+    times [s] (n,), the drives (n, 2) of the tick nearest to each (``drives`` holds
+    ticks ``k0 ..`` in its first ``n_drives`` rows) and how many leading ticks no later
+    sample needs; those rows are dropped from ``drives`` in place. Per element:
+    t = t0 + j / fs, tick = rint(j / (fs dt)) - k0, clipped to the rows."""
+    t = np.empty(n)
+    out = np.empty((n, 2))
+    k = 0
+    for i in range(n):
+        j = j0 + i
+        t[i] = t0_s + j / fs_hz
+        k = int(np.rint(j / fs_dt)) - k0
+        if k < 0:
+            k = 0
+        if k > n_drives - 1:
+            k = n_drives - 1
+        out[i, 0], out[i, 1] = drives[k, 0], drives[k, 1]
+    for r in range(n_drives - k):
+        drives[r, 0], drives[r, 1] = drives[k + r, 0], drives[k + r, 1]
+    return t, out, k
+
+
+@numba.njit(cache=True, nogil=True)
+def tick_emg(
+    now_s: float, F: np.ndarray, C: np.ndarray, drives: np.ndarray, z: np.ndarray,
+    sos: np.ndarray, zi: np.ndarray, mix: np.ndarray, mix2: np.ndarray, forms: np.ndarray,
+) -> tuple[int, np.ndarray, np.ndarray]:  # fmt: skip
+    """One read of a two-source stream whose drives come per tick: ``(status, t (n,),
+    x (n, nc))``, the samples due by ``now_s`` in whole packets, in one call.
+
+    ``tick_drives``, the drives check (``squared_drives``), ``carrier_products`` (its
+    state ``zi`` then updated in place), the two mixing sums (``mix_two`` in the form
+    ``forms[n]``) and ``add_noise_and_quantize``, on the chunk's normals taken from the
+    pre-drawn block ``z`` (flat, from ``C[C_ZPOS]``: the numbers ``standard_normal((n,
+    m))`` would give). Returns before touching anything when Python must act first:
+    ``TICK_START`` (the synthesiser's warm-up has not been drawn), ``TICK_NORMALS``
+    (the block is short), ``TICK_UNFUSED`` (``forms[n]`` < 0: no verified form for n)."""
+    fs = F[F_FS]
+    n_due = int(np.floor((now_s - F[F_T0]) * fs + 1e-9)) + 1
+    ps = C[C_PACKET]
+    n = ((n_due - C[C_J]) // ps) * ps
+    nc = mix.shape[1]
+    if n <= 0:
+        return TICK_DONE, np.empty(0), np.empty((0, nc))
+    if C[C_STARTED] == 0:
+        return TICK_START, np.empty(0), np.empty((0, nc))
+    m = 2 + 2 * nc
+    if C[C_ZPOS] + n * m > z.shape[0]:
+        return TICK_NORMALS, np.empty(0), np.empty((0, nc))
+    if n >= forms.shape[0] or forms[n] < 0:
+        return TICK_UNFUSED, np.empty(0), np.empty((0, nc))
+    t, d, keep = tick_drives(C[C_J], n, fs, F[F_FS_DT], F[F_T0], C[C_K0], drives, C[C_NDRIVES])
+    C[C_J] += n
+    C[C_K0] += keep
+    C[C_NDRIVES] -= keep
+    dd = squared_drives(d)
+    z0 = C[C_ZPOS]
+    zc = z[z0 : z0 + n * m].reshape((n, m))
+    C[C_ZPOS] = z0 + n * m
+    p, zo = carrier_products(d, zc, sos, zi, F[F_SCALE], F[F_GAIN])
+    zi[:] = zo
+    form = forms[n]
+    x = mix_two(p, mix, form)
+    add_noise_and_quantize(
+        x, mix_two(dd, mix2, form), zc, 2, F[F_GAIN], F[F_SIG_NOISE], F[F_FLOOR],
+        C[C_QUANT] != 0, F[F_LO], F[F_HI],
+    )  # fmt: skip
+    return TICK_DONE, t, x

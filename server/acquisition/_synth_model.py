@@ -215,6 +215,21 @@ def synthesize_emg_stream(
     if plan is None or plan.config is not config:
         plan = synth_plan(config)
     z = rng.standard_normal((n, ns + 2 * nc))
+    x, zi = mix_chunk(d, dd, z, config, state, plan)
+    return x, SynthState(sos=state.sos, scale=state.scale, zi=zi, plan=plan)
+
+
+def mix_chunk(
+    d: np.ndarray,
+    dd: np.ndarray,
+    z: np.ndarray,
+    config: SyntheticEmgConfig,
+    state: SynthState,
+    plan: SynthPlan,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The arithmetic of one chunk: checked drives ``d`` and ``dd = d * d`` (n, ns), its
+    normals ``z`` (n, ns + 2 nc) -> ``(x (n, nc), zi)`` (``state.zi`` is not modified)."""
+    ns = config.n_sources
     p, zi = carrier_products(d, z, state.sos, state.zi, state.scale, config.gain)
     # BLAS keeps its own summation order: the mixing stays a matmul (see _synth_kernel)
     x = p @ plan.mix_t
@@ -231,7 +246,7 @@ def synthesize_emg_stream(
         lo,
         hi,
     )
-    return x, SynthState(sos=state.sos, scale=state.scale, zi=zi, plan=plan)
+    return x, zi
 
 
 def synthesize_emg(

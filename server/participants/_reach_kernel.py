@@ -110,30 +110,3 @@ def observe_jit(
 ) -> None:  # fmt: skip
     """One compiled ``policy_observe`` (the policy alone, for :class:`CompiledPolicy`)."""
     policy_observe(SP, PS, PI, ring, zbuf, t_s, cursor, cursor_shown, target, target_shown)
-
-
-@njit(cache=True, nogil=True)
-def emg_drives(
-    j0: int, n: int, fs_hz: float, fs_dt: float, t0_s: float, k0: int,
-    drives: np.ndarray, n_drives: int,
-) -> tuple[np.ndarray, np.ndarray, int]:  # fmt: skip
-    """The EMG samples ``j0 .. j0 + n - 1`` of a read: their times [s] (n,), the drives
-    (n, 2) of the tick nearest to each (``drives`` holds ticks ``k0 ..`` in its first
-    ``n_drives`` rows) and how many leading ticks no later sample needs; those rows are
-    dropped from ``drives`` in place. The numpy expressions of the reference, per
-    element: t = t0 + j / fs, tick = rint(j / (fs dt)) - k0, clipped to the rows."""
-    t = np.empty(n)
-    out = np.empty((n, 2))
-    k = 0
-    for i in range(n):
-        j = j0 + i
-        t[i] = t0_s + j / fs_hz
-        k = int(np.rint(j / fs_dt)) - k0
-        if k < 0:
-            k = 0
-        if k > n_drives - 1:
-            k = n_drives - 1
-        out[i, 0], out[i, 1] = drives[k, 0], drives[k, 1]
-    for r in range(n_drives - k):
-        drives[r, 0], drives[r, 1] = drives[k + r, 0], drives[k + r, 1]
-    return t, out, k

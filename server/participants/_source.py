@@ -4,10 +4,11 @@
 each tick it looks at the screen (``screen()``, called once per read), decides
 (reaching policy, or cue follower while a cue is shown), steps its body, and
 samples its wrist with the virtual motion capture; then it returns the raw EMG
-samples due (``synthesize_emg_stream``, Myo-like). While no cue is shown (the
-trial blocks) a read's ticks are one compiled call (``_reach_kernel``) on the
-policy's array state (``_policy_compiled``), with the numbers of the readable
-:class:`ReachingPolicy`; the cue follower steps in Python. The data depend only on the
+samples due (``TickEmgSynth``: those of ``synthesize_emg_stream``, Myo-like, in one
+compiled call). While no cue is shown (the trial blocks) a read's ticks are one
+compiled call (``_reach_kernel``) on the policy's array state (``_policy_compiled``),
+with the numbers of the readable :class:`ReachingPolicy`; the cue follower steps in
+Python. The data depend only on the
 tick grid and what the screen showed, never on how often ``read`` is called
 (beyond the screen being sampled at the reads).
 
@@ -32,9 +33,8 @@ from server.acquisition import (
     ConnectionState,
     EmgChunk,
     EmgSource,
-    SynthState,
+    TickEmgSynth,
     default_channel_names,
-    synthesize_emg_stream,
 )
 
 from ._body import VirtualBody
@@ -74,7 +74,6 @@ from ._reach_kernel import (
     V_T0,
     V_TARGET,
     V_TARGET_SHOWN,
-    emg_drives,
     reach_run,
 )
 from ._strategy import KEEPS_LOW, ReachingStrategy
@@ -203,12 +202,17 @@ class VirtualParticipantSource(EmgSource):
         self.follower = CueFollower(ind, participant_rng(seed, prof, STREAM_FOLLOW), self._t0)
         self._following = False
         self._q_int = self.start_rad
-        self._emg_rng = participant_rng(seed, prof, STREAM_EMG)
-        self._synth: SynthState | None = None
-        self._emg_j = 0  # EMG samples delivered
-        self._drives = np.zeros((256, 2))  # (ext, flex) per tick since tick self._drive_k0
+        # the EMG of the drives, one compiled call per read (same samples as
+        # synthesize_emg_stream on the nearest tick's drives, see TickEmgSynth)
+        self._emg = TickEmgSynth(
+            ind.emg,
+            participant_rng(seed, prof, STREAM_EMG),
+            t0_s=self._t0,
+            dt_s=self.dt_s,
+            packet_samples=self.packet_samples,
+        )
+        self._drives = np.zeros((256, 2))  # (ext, flex) per tick not yet consumed
         self._n_drives = 0
-        self._drive_k0 = 0
         self._mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
         self._mocap_j, self._mocap_k = 0, 0  # next motion-capture sample and its tick
         self._V = np.zeros(N_V)  # the compiled read's scalars (_reach_kernel)
@@ -367,17 +371,10 @@ class VirtualParticipantSource(EmgSource):
             return self._empty()
         now = float(self._clock())
         self.advance(now)
-        fs, ps = self.fs_hz, self.packet_samples
-        n_due = math.floor((now - self._t0) * fs + 1e-9) + 1
-        n_new = ((n_due - self._emg_j) // ps) * ps
-        if n_new <= 0:
+        try:
+            t, x = self._emg.read(now, self._drives, self._n_drives)
+        finally:  # the ticks it consumed, also when the drives were refused
+            self._n_drives = self._emg.n_drives
+        if not t.shape[0]:
             return self._empty_chunk
-        t, drives, keep = emg_drives(self._emg_j, n_new, fs, fs * self.dt_s, self._t0,
-                                     self._drive_k0, self._drives, self._n_drives)  # fmt: skip
-        self._emg_j += n_new
-        self._drive_k0 += keep
-        self._n_drives -= keep  # emg_drives dropped the ticks no later sample needs
-        x, self._synth = synthesize_emg_stream(
-            drives, self.participant.emg, self._emg_rng, self._synth
-        )
-        return EmgChunk(t, x)
+        return EmgChunk.trusted(t, x)
