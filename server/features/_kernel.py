@@ -130,3 +130,93 @@ def normalise_rows(r: np.ndarray, maxima: np.ndarray, floor: float) -> tuple[boo
                 v = 1.0
             out[i, j] = v
     return True, out
+
+
+# Slots of ``live_step``'s packed state: floats LF, integers LI.
+LF_LAST_T, LF_GAP, LF_RAIL_LO, LF_RAIL_HI = 0, 1, 2, 3
+N_LF = 4
+LI_HAS_LAST, LI_CHECK_LO, LI_CHECK_HI, LI_N_SEEN, LI_RING_N, LI_WINDOW, LI_STEP = range(7)
+LI_N_PENDING = 7
+N_LI = 8
+LIVE_NOT_CLEAN, LIVE_TOO_LONG = -1, -2
+
+
+@numba.njit(cache=True, nogil=True)
+def live_step(
+    t: np.ndarray, x: np.ndarray, LF: np.ndarray, LI: np.ndarray, sos: np.ndarray,
+    zi: np.ndarray, work: np.ndarray, last: np.ndarray, rows_out: np.ndarray,
+    times_out: np.ndarray,
+) -> int:  # fmt: skip
+    """``clean_stream_step`` on preallocated state, updated in place: returns the number
+    k of windows this chunk completes, their RMS in ``rows_out[:k]`` and the times of
+    their last samples in ``times_out[:k]``; or ``LIVE_NOT_CLEAN`` (the quality stage
+    has something to handle) / ``LIVE_TOO_LONG`` (the chunk does not fit ``work``),
+    with nothing touched.
+
+    ``work`` (W - 1 + cap, c) holds the ring of the last squared samples in its first
+    ``LI[LI_RING_N]`` rows (``stream_step``'s ``ring``); the new squared samples go after
+    it and the windows are summed from there, in ``stream_step``'s order. ``last`` (c,)
+    and ``LF[LF_LAST_T]``: the quality stage's last sample and its time."""
+    n, c = x.shape
+    prev = LF[LF_LAST_T]
+    has_last = LI[LI_HAS_LAST] != 0
+    gap_s = LF[LF_GAP]
+    check_lo, rail_lo = LI[LI_CHECK_LO] != 0, LF[LF_RAIL_LO]
+    check_hi, rail_hi = LI[LI_CHECK_HI] != 0, LF[LF_RAIL_HI]
+    for i in range(n):
+        now = t[i]
+        if not np.isfinite(now):
+            return LIVE_NOT_CLEAN
+        if (i > 0 or has_last) and not (0.0 < now - prev <= gap_s):
+            return LIVE_NOT_CLEAN
+        prev = now
+        for ch in range(c):
+            v = x[i, ch]
+            if not np.isfinite(v):
+                return LIVE_NOT_CLEAN
+            if (check_lo and v <= rail_lo) or (check_hi and v >= rail_hi):
+                return LIVE_NOT_CLEAN
+    r = LI[LI_RING_N]
+    window_n, step_n, n_seen = LI[LI_WINDOW], LI[LI_STEP], LI[LI_N_SEEN]
+    if r + n > work.shape[0] or (n + step_n - 1) // step_n + 1 > rows_out.shape[0]:
+        return LIVE_TOO_LONG
+    ns = sos.shape[0]
+    for i in range(n):
+        for ch in range(c):
+            v = x[i, ch]
+            for s in range(ns):
+                y = sos[s, 0] * v + zi[s, 0, ch]
+                zi[s, 0, ch] = sos[s, 1] * v - sos[s, 4] * y + zi[s, 1, ch]
+                zi[s, 1, ch] = sos[s, 2] * v - sos[s, 5] * y
+                v = y
+            a = abs(v)  # full-wave rectification
+            work[r + i, ch] = a * a
+    first_end = window_n - 1
+    e = first_end
+    if n_seen > first_end:
+        e = first_end + ((n_seen - first_end + step_n - 1) // step_n) * step_n
+    k = 0
+    buf_start = n_seen - r
+    while e < n_seen + n:
+        start = e - window_n + 1 - buf_start
+        for ch in range(c):
+            acc = 0.0
+            for j in range(window_n):
+                acc += work[start + j, ch]
+            rows_out[k, ch] = np.sqrt(acc / window_n)
+        times_out[k] = t[e - n_seen]
+        k += 1
+        e += step_n
+    keep = min(window_n - 1, r + n)
+    src = r + n - keep
+    for i in range(keep):  # src >= i: a forward copy never overwrites what it reads
+        for ch in range(c):
+            work[i, ch] = work[src + i, ch]
+    for ch in range(c):
+        last[ch] = x[n - 1, ch]
+    LF[LF_LAST_T] = t[n - 1]
+    LI[LI_HAS_LAST] = 1
+    LI[LI_N_SEEN] = n_seen + n
+    LI[LI_RING_N] = keep
+    LI[LI_N_PENDING] += n
+    return k

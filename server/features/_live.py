@@ -9,9 +9,12 @@ then the very ``stream_step`` of ``features_stream``), and falls back to the two
 pure functions for anything else (non-finite values, gaps, backward steps, a
 sample at a rail, the first chunk, bad shapes: same results, same errors).
 
-Between reads the states live in mutable arrays owned here; ``quality`` and
-``features`` build the immutable ``QualityState``/``FeatureState`` the pure
-functions would have returned (copies: nothing handed out is mutated later).
+Between reads the states live in preallocated arrays owned here and updated in
+place by ``_kernel.live_step`` (the ring of squared samples in a fixed workspace, the
+windows written to fixed output rows: no allocation for a read that completes no
+window); ``quality`` and ``features`` build the immutable
+``QualityState``/``FeatureState`` the pure functions would have returned (copies:
+nothing handed out is mutated later).
 A lock makes that safe when another thread reads them while a reader thread
 processes (the runtime's real-clock front end).
 """
@@ -23,9 +26,28 @@ from dataclasses import replace
 
 import numpy as np
 
-from ._kernel import clean_stream_step
+from ._kernel import (
+    LF_GAP,
+    LF_LAST_T,
+    LF_RAIL_HI,
+    LF_RAIL_LO,
+    LI_CHECK_HI,
+    LI_CHECK_LO,
+    LI_HAS_LAST,
+    LI_N_PENDING,
+    LI_N_SEEN,
+    LI_RING_N,
+    LI_STEP,
+    LI_WINDOW,
+    N_LF,
+    N_LI,
+    live_step,
+)
 from ._quality import QualityReport, QualityState, check_quality
 from ._stream import _NO_SOS, FeatureState, features_stream
+
+LIVE_CHUNK_MAX = 64  # samples a read may bring to take the compiled path (engine: 2-8)
+_EMPTY_T = np.zeros(0)
 
 
 class LivePipeline:
@@ -35,52 +57,52 @@ class LivePipeline:
         if quality.last.shape[0] != features.n_channels:
             raise ValueError("quality and features states have different channel counts")
         self._lock = threading.Lock()
+        c = features.n_channels
+        fc = features.config
+        self._LF = np.zeros(N_LF)
+        self._LI = np.zeros(N_LI, dtype=np.int64)
+        self._work = np.zeros((fc.window_n - 1 + LIVE_CHUNK_MAX, c))
+        self._rows = np.zeros(((LIVE_CHUNK_MAX + fc.step_n - 1) // fc.step_n + 1, c))
+        self._times = np.zeros(self._rows.shape[0])
+        self._last = np.zeros(c)
+        self._empty_rows = np.zeros((0, c))
         self._adopt_quality(quality)
         self._adopt_features(features)
         qc = quality.config
-        self._gap_s = qc.gap_factor / qc.fs_hz  # as _quality._clean_chunk computes it
-        self._check_lo = qc.rail_lo is not None
-        self._check_hi = qc.rail_hi is not None
-        self._rail_lo = 0.0 if qc.rail_lo is None else float(qc.rail_lo)
-        self._rail_hi = 0.0 if qc.rail_hi is None else float(qc.rail_hi)
-        fc = features.config
-        self._window_n, self._step_n = fc.window_n, fc.step_n
+        LF, LI = self._LF, self._LI
+        LF[LF_GAP] = qc.gap_factor / qc.fs_hz  # as _quality._clean_chunk computes it
+        LI[LI_CHECK_LO], LI[LI_CHECK_HI] = qc.rail_lo is not None, qc.rail_hi is not None
+        LF[LF_RAIL_LO] = 0.0 if qc.rail_lo is None else float(qc.rail_lo)
+        LF[LF_RAIL_HI] = 0.0 if qc.rail_hi is None else float(qc.rail_hi)
+        LI[LI_WINDOW], LI[LI_STEP] = fc.window_n, fc.step_n
         self._sos = _NO_SOS if features.design is None else features.design.sos
         # warm the compiled fast path now (numba's cache), not in the first live read
-        c = features.n_channels
-        clean_stream_step(
-            np.zeros(0),
-            np.zeros((0, c)),
-            0.0,
-            False,
-            1.0,
-            False,
-            0.0,
-            False,
-            0.0,
-            self._sos,
-            np.zeros((self._sos.shape[0], 2, c)),
-            np.zeros((0, c)),
-            0,
-            self._window_n,
-            self._step_n,
-        )
+        live_step(
+            np.zeros(0), np.zeros((0, c)), LF.copy(), LI.copy(), self._sos,
+            np.zeros((self._sos.shape[0], 2, c)), np.zeros((1, c)), np.zeros(c),
+            np.zeros((1, c)), np.zeros(1),
+        )  # fmt: skip
 
     # ----- the states, as the pure functions would have returned them -----------------
 
     def _adopt_quality(self, q: QualityState) -> None:
-        self._q = q  # valid when self._n_pending == 0
-        self._n_pending = 0  # clean samples since _q: n_in and n_out both grow by them
-        self._last_t_s = q.last_t_s
-        self._last = q.last
+        self._q = q  # valid when LI[LI_N_PENDING] == 0
+        LI = self._LI
+        # clean samples since _q: n_in and n_out both grow by them
+        LI[LI_N_PENDING] = 0
+        LI[LI_HAS_LAST] = q.last_t_s is not None
+        self._LF[LF_LAST_T] = 0.0 if q.last_t_s is None else q.last_t_s
+        self._last[:] = q.last
 
     def _adopt_features(self, f: FeatureState) -> None:
         self._f = f  # its config, design, t0_s; zi/ring/n_seen are kept below
         # own C-ordered copy, updated in place by the kernel (None: no sample yet)
         zi = np.zeros((0, 2, f.n_channels)) if f.design is None else f.zi
         self._zi = None if zi is None else np.array(zi, dtype=np.float64, order="C")
-        self._ring = f.ring
-        self._n_seen = f.n_seen
+        r = f.ring.shape[0]
+        self._work[:r] = f.ring
+        self._LI[LI_RING_N] = r
+        self._LI[LI_N_SEEN] = f.n_seen
 
     @property
     def quality(self) -> QualityState:
@@ -89,8 +111,9 @@ class LivePipeline:
             return self._quality()
 
     def _quality(self) -> QualityState:
-        if self._n_pending:
-            q, k = self._q, self._n_pending
+        k = int(self._LI[LI_N_PENDING])
+        if k:
+            q = self._q
             r = q.report
             report = QualityReport(
                 r.n_in + k,
@@ -105,8 +128,9 @@ class LivePipeline:
             )
             # a clean chunk ends any run at a rail (its samples are all off the rails)
             run = np.zeros_like(q.run) if q.run.any() else q.run
-            self._q = QualityState(q.config, self._last, self._last_t_s, run, report)
-            self._n_pending = 0
+            last_t = float(self._LF[LF_LAST_T])
+            self._q = QualityState(q.config, self._last.copy(), last_t, run, report)
+            self._LI[LI_N_PENDING] = 0
         return self._q
 
     @property
@@ -117,9 +141,11 @@ class LivePipeline:
 
     def _features(self) -> FeatureState:
         f = self._f
-        if f.n_seen != self._n_seen or f.ring is not self._ring:
+        n_seen = int(self._LI[LI_N_SEEN])
+        if f.n_seen != n_seen:
             zi = None if f.design is None or self._zi is None else self._zi.copy()
-            f = replace(f, zi=zi, ring=self._ring, n_seen=self._n_seen)
+            ring = self._work[: int(self._LI[LI_RING_N])].copy()
+            f = replace(f, zi=zi, ring=ring, n_seen=n_seen)
             self._f = f
         return f
 
@@ -138,39 +164,23 @@ class LivePipeline:
         n = x.shape[0] if x.ndim == 2 else -1
         zi = self._zi
         if n > 0 and zi is not None and x.shape[1] == self._f.n_channels and t.shape == (n,):
-            last_t = self._last_t_s
-            ok, rows, times, ring = clean_stream_step(
-                t,
-                x,
-                0.0 if last_t is None else last_t,
-                last_t is not None,
-                self._gap_s,
-                self._check_lo,
-                self._rail_lo,
-                self._check_hi,
-                self._rail_hi,
-                self._sos,
-                zi,
-                self._ring,
-                self._n_seen,
-                self._window_n,
-                self._step_n,
-            )
-            if ok:
-                self._n_pending += n
-                self._last = x[-1].copy()  # the caller may reuse its array
-                self._last_t_s = float(t[-1])
-                self._ring = ring
-                self._n_seen += n
-                return rows, times
+            k = live_step(
+                t, x, self._LF, self._LI, self._sos, zi, self._work, self._last,
+                self._rows, self._times,
+            )  # fmt: skip
+            if k > 0:
+                return self._rows[:k].copy(), self._times[:k].copy()
+            if k == 0:
+                return self._empty_rows, _EMPTY_T
         return self._general(t, x)
 
     def _general(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         clean, q = check_quality(t, x, self._quality())
+        f0 = self._features()
         self._adopt_quality(q)
         c = self._f.n_channels
         if not clean.samples.shape[0]:
             return np.zeros((0, c)), np.zeros(0)
-        rows, times, f = features_stream(clean.samples, self._features(), t_s=clean.t_s)
+        rows, times, f = features_stream(clean.samples, f0, t_s=clean.t_s)
         self._adopt_features(f)
         return rows, times

@@ -42,17 +42,10 @@ from server.runtime._watchdog import StallWatchdog
 RawSink = Callable[[np.ndarray, np.ndarray], None]  # (t_loop_s (n,), samples (n, c))
 
 
-@dataclass(frozen=True, slots=True)
-class _Read:
-    """One source read, processed: loop-clock times ``t`` (n,), raw ``samples`` (n, c),
-    feature ``rows`` (k, c) at ``times`` (k,), connection ``events``."""
-
-    now_s: float
-    t: np.ndarray
-    samples: np.ndarray
-    rows: np.ndarray
-    times: np.ndarray
-    events: list[Any]  # the source's ConnectionEvent records
+# One source read, processed: (now_s, loop-clock times t (n,), raw samples (n, c),
+# feature rows (k, c) at times (k,), the source's ConnectionEvent records); a plain
+# tuple, built once per tick.
+_Read = tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[Any]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,27 +148,32 @@ class EmgFrontEnd:
         with self.source_lock:
             chunk = self.source.read()
             events = self.source.drain_events()
-        n = int(chunk.samples.shape[0])
-        rows, times, t, samples = _EMPTY_ROWS, _EMPTY_T, _EMPTY_T, _EMPTY_ROWS
-        if n:
-            t_src = np.asarray(chunk.t_s, dtype=np.float64)
-            if self._offset_s is None:
-                self._offset_s = now_s - float(t_src[-1])
-            t = t_src + self._offset_s
-            samples = np.asarray(chunk.samples, dtype=np.float64)
+        samples = chunk.samples
+        if samples.shape[0]:
+            t = np.asarray(chunk.t_s, dtype=np.float64)
+            offset = self._offset_s
+            if offset is None:
+                offset = self._offset_s = now_s - float(t[-1])
+            if offset != 0.0:  # on the engine's clock the times are used as they come
+                t = t + offset
+            samples = np.asarray(samples, dtype=np.float64)
             rows, times = self._pipeline.process(t, samples)
             if rows.shape[0]:
                 self.latest_rms = rows[-1]
+            else:
+                rows, times = _EMPTY_ROWS, _EMPTY_T
             angle = _angle_pair(getattr(chunk, "measured_angle", None))
             if angle is not None:
                 self.measured_angle = angle
-            self.samples_total += n
+            self.samples_total += samples.shape[0]
             self.arrival_s = now_s
             self.last_sample_t_s = float(t[-1])
+        else:
+            rows, times, t, samples = _EMPTY_ROWS, _EMPTY_T, _EMPTY_T, _EMPTY_ROWS
         src_angle = _angle_pair(getattr(self.source, "measured_angle", None))
         if src_angle is not None:
             self.measured_angle = src_angle
-        return _Read(now_s, t, samples, rows, times, events)
+        return now_s, t, samples, rows, times, events
 
     def poll(self, now_s: float) -> FrontEndOutput:
         """One tick's input: read inline, or drain what the reader thread queued.
@@ -183,31 +181,39 @@ class EmgFrontEnd:
         Sinks (raw storage, connection events) and the watchdog run here, on the
         loop thread, in both modes.
         """
-        if self._thread is None:
-            reads = [self._read_once(now_s)]
-        else:
-            reads = []
-            while self._queue:
-                reads.append(self._queue.popleft())
-        n = 0
-        rows_l, times_l = [], []
-        for r in reads:
-            for ev in r.events:
+        if self._thread is None:  # inline: one read
+            _, t, samples, rows, times, events = self._read_once(now_s)
+            for ev in events:
                 self._on_connection(ev)
-            if r.t.shape[0]:
-                self._on_raw(r.t, r.samples)
-                n += r.t.shape[0]
-            if r.rows.shape[0]:
-                rows_l.append(r.rows)
-                times_l.append(r.times)
-        if len(rows_l) == 1:
-            rows, times = rows_l[0], times_l[0]
-        elif rows_l:
-            rows, times = np.concatenate(rows_l, axis=0), np.concatenate(times_l)
+            n = t.shape[0]
+            if n:
+                self._on_raw(t, samples)
         else:
-            rows, times = _EMPTY_ROWS, _EMPTY_T
+            n, rows, times = self._drain()
         wd = self.watchdog.update(now_s, n)
         return FrontEndOutput(n, rows, times, self.arrival_s, self.last_sample_t_s, wd)
+
+    def _drain(self) -> tuple[int, np.ndarray, np.ndarray]:
+        """The reads the reader thread queued: sinks called, rows joined."""
+        reads = []
+        while self._queue:
+            reads.append(self._queue.popleft())
+        n = 0
+        rows_l, times_l = [], []
+        for _, t, samples, rows, times, events in reads:
+            for ev in events:
+                self._on_connection(ev)
+            if t.shape[0]:
+                self._on_raw(t, samples)
+                n += t.shape[0]
+            if rows.shape[0]:
+                rows_l.append(rows)
+                times_l.append(times)
+        if len(rows_l) == 1:
+            return n, rows_l[0], times_l[0]
+        if rows_l:
+            return n, np.concatenate(rows_l, axis=0), np.concatenate(times_l)
+        return n, _EMPTY_ROWS, _EMPTY_T
 
     # ----- the reader thread ----------------------------------------------------------
 
