@@ -138,7 +138,7 @@ class VirtualParticipantSource(EmgSource):
         self._q_int = self.start_rad
         self._following = False
         self._measured: tuple[float, float] | None = None
-        self._mocap_out: list[tuple[float, float, float]] = []
+        self._no_wrist = participant.angle_source == "cue"  # no wrist to measure
         self._ready = False  # policy, follower and body exist from start() on
 
     # --- description -------------------------------------------------------------------
@@ -220,8 +220,14 @@ class VirtualParticipantSource(EmgSource):
         self._V[V_MOCAP_FS_DT] = ind.mocap_fs_hz * self.dt_s
         self._V[V_MOCAP_SD], self._V[V_MOCAP_LEAK] = ind.mocap_noise_rad, ind.urd_leak
         self._cnt = np.zeros(N_CNT, dtype=np.int64)
-        self._mout = np.zeros((64, 3))
-        self._mocap_out = []
+        # While _in_kernel, cnt holds the body's step and noise row, the motion capture's
+        # samples taken, next tick and noise row (the compiled reads own them); Python's
+        # copies are brought up to date before Python steps (_sync_counters).
+        self._in_kernel = False
+        self._karr = self._body.kernel_arrays()
+        # motion-capture samples (t_s, fe_rad, urd_rad) since drain_mocap, in rows
+        self._mbuf = np.zeros((256, 3))
+        self._n_m = 0
         self._measured = None
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
         self._ready = True
@@ -242,7 +248,7 @@ class VirtualParticipantSource(EmgSource):
     @property
     def measured_angle(self) -> tuple[float, float] | None:
         """Latest motion-capture sample (FE, URD) [rad]; None without a wrist to measure."""
-        return None if self.participant.angle_source == "cue" else self._measured
+        return None if self._no_wrist else self._measured
 
     @property
     def intended_angle(self) -> float:
@@ -263,8 +269,29 @@ class VirtualParticipantSource(EmgSource):
 
     def drain_mocap(self) -> list[tuple[float, float, float]]:
         """Motion-capture samples (t_s, fe_rad, urd_rad) since the last call."""
-        out, self._mocap_out = self._mocap_out, []
-        return out
+        if not self._ready:
+            return []
+        rows = self._mbuf[: self._n_m].tolist()
+        self._n_m = 0
+        return [(r[0], r[1], r[2]) for r in rows]
+
+    def _mocap_room(self, n: int) -> None:
+        """Make room for ``n`` more motion-capture rows."""
+        need = self._n_m + n
+        if need > self._mbuf.shape[0]:
+            grown = np.zeros((max(need, 2 * self._mbuf.shape[0]), 3))
+            grown[: self._n_m] = self._mbuf[: self._n_m]
+            self._mbuf = grown
+
+    def _sync_counters(self) -> None:
+        """Bring the body's and the motion capture's counters back from ``cnt`` (after
+        compiled reads), before Python steps or draws."""
+        if self._in_kernel:
+            cnt, body = self._cnt, self._body
+            body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
+            self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
+            self._mocap.index = int(cnt[C_MOCAP_I])
+            self._in_kernel = False
 
     def _room_for(self, n: int) -> None:
         """Make room for ``n`` more ticks of drives."""
@@ -298,9 +325,11 @@ class VirtualParticipantSource(EmgSource):
             self._screen() if self._screen is not None else None
         )
         self._room_for(n_due - self._k)
+        self._mocap_room(n_due - self._k)
         if cue is None:
             self._reach(n_due, cursor, target)
             return
+        self._sync_counters()
         for k in range(self._k, n_due):
             if k >= self._mocap_k:  # a motion-capture sample of the state at this tick
                 self._measure(self._t0 + k * self.dt_s)
@@ -320,22 +349,24 @@ class VirtualParticipantSource(EmgSource):
         V, cnt = self._V, self._cnt
         V[V_CURSOR], V[V_CURSOR_SHOWN] = (0.0, 0.0) if cursor is None else (cursor, 1.0)
         V[V_TARGET], V[V_TARGET_SHOWN] = (0.0, 0.0) if target is None else (target, 1.0)
-        cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
-        cnt[C_MOCAP_J], cnt[C_MOCAP_K], cnt[C_MOCAP_I] = self._mocap_j, self._mocap_k, mocap.index
+        if not self._in_kernel:
+            cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
+            cnt[C_MOCAP_J], cnt[C_MOCAP_K] = self._mocap_j, self._mocap_k
+            cnt[C_MOCAP_I] = mocap.index
+            self._karr = body.kernel_arrays()  # Python's steps may have drawn a new block
+            self._in_kernel = True
         cnt[C_REC] = self._n_drives
-        if self._mout.shape[0] < n_due - self._k:
-            self._mout = np.zeros((n_due - self._k, 3))
         k = self._k
         while k < n_due:
-            S, ring, P, Z = body.kernel_arrays()
+            S, ring, P, Z = self._karr
             done, status, n_mocap = reach_run(
                 k, n_due - k, V, p.SP, p.PS, p.PI, p.ring, p.zbuf,
-                S, ring, P, Z, mocap.noise, cnt, self._drives, self._mout,
+                S, ring, P, Z, mocap.noise, cnt, self._drives, self._mbuf[self._n_m :],
             )  # fmt: skip
             if n_mocap:
-                rows = self._mout[:n_mocap].tolist()
-                self._mocap_out += [(r[0], r[1], r[2]) for r in rows]
-                self._measured = (rows[-1][1], rows[-1][2])
+                self._n_m += n_mocap
+                last = self._mbuf[self._n_m - 1]
+                self._measured = (float(last[1]), float(last[2]))
             k += done
             if status == STATUS_DONE:
                 break
@@ -343,6 +374,7 @@ class VirtualParticipantSource(EmgSource):
                 body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
                 body.refill_noise()
                 cnt[C_BODY_ZI] = body.noise_row
+                self._karr = body.kernel_arrays()
             elif status == STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
                 mocap.refill()
                 cnt[C_MOCAP_I] = mocap.index
@@ -350,9 +382,6 @@ class VirtualParticipantSource(EmgSource):
                 p.refill_normals()
             else:
                 p.grow_history()
-        body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
-        self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
-        mocap.index = int(cnt[C_MOCAP_I])
         self._n_drives = int(cnt[C_REC])
         self._q_int = p.intended
         self._k = n_due
@@ -360,7 +389,9 @@ class VirtualParticipantSource(EmgSource):
     def _measure(self, t_s: float) -> None:
         fe, urd = self._mocap.measure(self._body.q, self._body.q_urd)
         self._measured = (fe, urd)
-        self._mocap_out.append((t_s, fe, urd))
+        row = self._mbuf[self._n_m]
+        row[0], row[1], row[2] = t_s, fe, urd
+        self._n_m += 1
 
     def read(self) -> EmgChunk:
         """EMG samples due up to ``clock()``, delivered in packets of ``packet_samples``
