@@ -11,6 +11,56 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba.extending import register_jitable
+
+
+@register_jitable
+def _filter_squares(
+    x: np.ndarray, sos: np.ndarray, zi: np.ndarray, buf: np.ndarray, r: int
+) -> None:
+    """Rows ``r .. r + n - 1`` of ``buf``: ``x`` (n, c) through the SOS cascade from ``zi``
+    (updated in place), direct form II transposed as ``scipy.signal.sosfilt``, rectified
+    and squared."""
+    n, c = x.shape
+    ns = sos.shape[0]
+    for i in range(n):
+        for ch in range(c):
+            v = x[i, ch]
+            for s in range(ns):
+                y = sos[s, 0] * v + zi[s, 0, ch]
+                zi[s, 0, ch] = sos[s, 1] * v - sos[s, 4] * y + zi[s, 1, ch]
+                zi[s, 1, ch] = sos[s, 2] * v - sos[s, 5] * y
+                v = y
+            a = abs(v)  # full-wave rectification
+            buf[r + i, ch] = a * a
+
+
+@register_jitable
+def _window_rms(
+    buf: np.ndarray, r: int, n: int, n_seen: int, window_n: int, step_n: int,
+    rows: np.ndarray, ends: np.ndarray,
+) -> int:  # fmt: skip
+    """The RMS of every window ending in the ``n`` new rows of ``buf`` (after its ``r``
+    ring rows; global sample ``n_seen`` is row ``r``) into ``rows``, the global index of
+    each window's last sample into ``ends``; returns how many."""
+    c = buf.shape[1]
+    first_end = window_n - 1
+    e = first_end
+    if n_seen > first_end:
+        e = first_end + ((n_seen - first_end + step_n - 1) // step_n) * step_n
+    k = 0
+    buf_start = n_seen - r
+    while e < n_seen + n:
+        start = e - window_n + 1 - buf_start
+        for ch in range(c):
+            acc = 0.0
+            for j in range(window_n):
+                acc += buf[start + j, ch]
+            rows[k, ch] = np.sqrt(acc / window_n)
+        ends[k] = e
+        k += 1
+        e += step_n
+    return k
 
 
 @numba.njit(cache=True)
@@ -29,86 +79,15 @@ def stream_step(
     last sample, and the last ``window_n - 1`` squared samples for the next call."""
     n, c = x.shape
     r = ring.shape[0]
-    ns = sos.shape[0]
     buf = np.empty((r + n, c))
     buf[:r] = ring
-    for i in range(n):
-        for ch in range(c):
-            v = x[i, ch]
-            for s in range(ns):
-                y = sos[s, 0] * v + zi[s, 0, ch]
-                zi[s, 0, ch] = sos[s, 1] * v - sos[s, 4] * y + zi[s, 1, ch]
-                zi[s, 1, ch] = sos[s, 2] * v - sos[s, 5] * y
-                v = y
-            a = abs(v)  # full-wave rectification
-            buf[r + i, ch] = a * a
-    first_end = window_n - 1
-    e = first_end
-    if n_seen > first_end:
-        e = first_end + ((n_seen - first_end + step_n - 1) // step_n) * step_n
+    _filter_squares(x, sos, zi, buf, r)
     k_max = (n + step_n - 1) // step_n + 1
     rows = np.empty((k_max, c))
     ends = np.empty(k_max, dtype=np.int64)
-    k = 0
-    buf_start = n_seen - r
-    while e < n_seen + n:
-        start = e - window_n + 1 - buf_start
-        for ch in range(c):
-            acc = 0.0
-            for j in range(window_n):
-                acc += buf[start + j, ch]
-            rows[k, ch] = np.sqrt(acc / window_n)
-        ends[k] = e
-        k += 1
-        e += step_n
+    k = _window_rms(buf, r, n, n_seen, window_n, step_n, rows, ends)
     keep = min(window_n - 1, r + n)
     return rows[:k].copy(), ends[:k].copy(), buf[r + n - keep :].copy()
-
-
-@numba.njit(cache=True)
-def clean_stream_step(
-    t: np.ndarray,
-    x: np.ndarray,
-    last_t_s: float,
-    has_last: bool,
-    gap_s: float,
-    check_lo: bool,
-    rail_lo: float,
-    check_hi: bool,
-    rail_hi: float,
-    sos: np.ndarray,
-    zi: np.ndarray,
-    ring: np.ndarray,
-    n_seen: int,
-    window_n: int,
-    step_n: int,
-) -> tuple[bool, np.ndarray, np.ndarray, np.ndarray]:
-    """The live fast path: if the chunk ``t`` (n,) [s], ``x`` (n, c) has nothing for
-    the quality stage to handle (finite times and samples, every step from
-    ``last_t_s`` (when ``has_last``) in (0, ``gap_s``], no sample at a checked
-    rail), run ``stream_step`` on it (``zi`` updated in place) and return
-    ``(True, rows (k, c), times (k,) = t[ends - n_seen], ring)``; otherwise
-    ``(False, ...)`` with nothing touched, for the general path to handle."""
-    n, c = x.shape
-    prev = last_t_s
-    for i in range(n):
-        now = t[i]
-        if not np.isfinite(now):
-            return False, np.empty((0, c)), np.empty(0), ring
-        if (i > 0 or has_last) and not (0.0 < now - prev <= gap_s):
-            return False, np.empty((0, c)), np.empty(0), ring
-        prev = now
-        for ch in range(c):
-            v = x[i, ch]
-            if not np.isfinite(v):
-                return False, np.empty((0, c)), np.empty(0), ring
-            if (check_lo and v <= rail_lo) or (check_hi and v >= rail_hi):
-                return False, np.empty((0, c)), np.empty(0), ring
-    rows, ends, ring_out = stream_step(x, sos, zi, ring, n_seen, window_n, step_n)
-    times = np.empty(ends.shape[0])
-    for k in range(ends.shape[0]):
-        times[k] = t[ends[k] - n_seen]
-    return True, rows, times, ring_out
 
 
 @numba.njit(cache=True)
@@ -145,10 +124,13 @@ LIVE_NOT_CLEAN, LIVE_TOO_LONG = -1, -2
 def live_step(
     t: np.ndarray, x: np.ndarray, LF: np.ndarray, LI: np.ndarray, sos: np.ndarray,
     zi: np.ndarray, work: np.ndarray, last: np.ndarray, rows_out: np.ndarray,
-    times_out: np.ndarray,
+    times_out: np.ndarray, ends_out: np.ndarray,
 ) -> int:  # fmt: skip
-    """``clean_stream_step`` on preallocated state, updated in place: returns the number
-    k of windows this chunk completes, their RMS in ``rows_out[:k]`` and the times of
+    """The live fast path, on preallocated state updated in place. If the chunk ``t``
+    (n,) [s], ``x`` (n, c) has nothing for the quality stage to handle (finite times and
+    samples, every step from the last sample's time (if any) in (0, gap], no sample at a
+    checked rail), it runs ``stream_step``'s arithmetic and returns the number k of
+    windows this chunk completes, their RMS in ``rows_out[:k]`` and the times of
     their last samples in ``times_out[:k]``; or ``LIVE_NOT_CLEAN`` (the quality stage
     has something to handle) / ``LIVE_TOO_LONG`` (the chunk does not fit ``work``),
     with nothing touched.
@@ -180,33 +162,10 @@ def live_step(
     window_n, step_n, n_seen = LI[LI_WINDOW], LI[LI_STEP], LI[LI_N_SEEN]
     if r + n > work.shape[0] or (n + step_n - 1) // step_n + 1 > rows_out.shape[0]:
         return LIVE_TOO_LONG
-    ns = sos.shape[0]
-    for i in range(n):
-        for ch in range(c):
-            v = x[i, ch]
-            for s in range(ns):
-                y = sos[s, 0] * v + zi[s, 0, ch]
-                zi[s, 0, ch] = sos[s, 1] * v - sos[s, 4] * y + zi[s, 1, ch]
-                zi[s, 1, ch] = sos[s, 2] * v - sos[s, 5] * y
-                v = y
-            a = abs(v)  # full-wave rectification
-            work[r + i, ch] = a * a
-    first_end = window_n - 1
-    e = first_end
-    if n_seen > first_end:
-        e = first_end + ((n_seen - first_end + step_n - 1) // step_n) * step_n
-    k = 0
-    buf_start = n_seen - r
-    while e < n_seen + n:
-        start = e - window_n + 1 - buf_start
-        for ch in range(c):
-            acc = 0.0
-            for j in range(window_n):
-                acc += work[start + j, ch]
-            rows_out[k, ch] = np.sqrt(acc / window_n)
-        times_out[k] = t[e - n_seen]
-        k += 1
-        e += step_n
+    _filter_squares(x, sos, zi, work, r)
+    k = _window_rms(work, r, n, n_seen, window_n, step_n, rows_out, ends_out)
+    for i in range(k):
+        times_out[i] = t[ends_out[i] - n_seen]
     keep = min(window_n - 1, r + n)
     src = r + n - keep
     for i in range(keep):  # src >= i: a forward copy never overwrites what it reads

@@ -4,7 +4,7 @@
 numpy overhead for the engine's chunks of 2-4 samples (validation, a dozen tiny
 array operations, four new frozen state objects per read). ``LivePipeline`` gives
 the same rows, times and states with one compiled call per read when the chunk
-is clean (``_kernel.clean_stream_step``: the quality stage's own clean-chunk test,
+is clean (``_kernel.live_step``: the quality stage's own clean-chunk test,
 then the very ``stream_step`` of ``features_stream``), and falls back to the two
 pure functions for anything else (non-finite values, gaps, backward steps, a
 sample at a rail, the first chunk, bad shapes: same results, same errors).
@@ -64,6 +64,7 @@ class LivePipeline:
         self._work = np.zeros((fc.window_n - 1 + LIVE_CHUNK_MAX, c))
         self._rows = np.zeros(((LIVE_CHUNK_MAX + fc.step_n - 1) // fc.step_n + 1, c))
         self._times = np.zeros(self._rows.shape[0])
+        self._ends = np.zeros(self._rows.shape[0], dtype=np.int64)
         self._last = np.zeros(c)
         self._empty_rows = np.zeros((0, c))
         self._adopt_quality(quality)
@@ -80,7 +81,7 @@ class LivePipeline:
         live_step(
             np.zeros(0), np.zeros((0, c)), LF.copy(), LI.copy(), self._sos,
             np.zeros((self._sos.shape[0], 2, c)), np.zeros((1, c)), np.zeros(c),
-            np.zeros((1, c)), np.zeros(1),
+            np.zeros((1, c)), np.zeros(1), np.zeros(1, dtype=np.int64),
         )  # fmt: skip
 
     # ----- the states, as the pure functions would have returned them -----------------
@@ -166,7 +167,7 @@ class LivePipeline:
         if n > 0 and zi is not None and x.shape[1] == self._f.n_channels and t.shape == (n,):
             k = live_step(
                 t, x, self._LF, self._LI, self._sos, zi, self._work, self._last,
-                self._rows, self._times,
+                self._rows, self._times, self._ends,
             )  # fmt: skip
             if k > 0:
                 return self._rows[:k].copy(), self._times[:k].copy()
