@@ -111,7 +111,7 @@ def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
 
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         fnty = ir.FunctionType(ir.DoubleType(), [ir.DoubleType()] * 3)
-        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")  # type: ignore[no-untyped-call]
         return builder.call(fn, args)
 
     return sig, codegen
@@ -131,9 +131,9 @@ def mix_two(p: np.ndarray, mix: np.ndarray, form: int) -> np.ndarray:
         a, b = p[i, 0], p[i, 1]
         for k in range(nc):
             if form == 0:
-                x[i, k] = _fma(b, mix[1, k], a * mix[0, k])
+                x[i, k] = _fma(b, mix[1, k], a * mix[0, k])  # type: ignore[call-arg]
             else:
-                x[i, k] = _fma(a, mix[0, k], b * mix[1, k])
+                x[i, k] = _fma(a, mix[0, k], b * mix[1, k])  # type: ignore[call-arg]
     return x
 
 
