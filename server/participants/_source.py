@@ -107,6 +107,16 @@ def _as_view(v: Any) -> _View:
     return cursor, target, None, None
 
 
+def _room(buf: np.ndarray, used: int, n: int) -> np.ndarray:
+    """``buf`` (rows, m), or a larger copy of its first ``used`` rows if ``n`` more do
+    not fit."""
+    if used + n <= buf.shape[0]:
+        return buf
+    grown = np.zeros((max(used + n, 2 * buf.shape[0]), buf.shape[1]))
+    grown[:used] = buf[:used]
+    return grown
+
+
 class VirtualParticipantSource(EmgSource):
     """A seeded virtual participant behind the :class:`EmgSource` interface."""
 
@@ -275,14 +285,6 @@ class VirtualParticipantSource(EmgSource):
         self._n_m = 0
         return [(r[0], r[1], r[2]) for r in rows]
 
-    def _mocap_room(self, n: int) -> None:
-        """Make room for ``n`` more motion-capture rows."""
-        need = self._n_m + n
-        if need > self._mbuf.shape[0]:
-            grown = np.zeros((max(need, 2 * self._mbuf.shape[0]), 3))
-            grown[: self._n_m] = self._mbuf[: self._n_m]
-            self._mbuf = grown
-
     def _sync_counters(self) -> None:
         """Bring the body's and the motion capture's counters back from ``cnt`` (after
         compiled reads), before Python steps or draws."""
@@ -292,14 +294,6 @@ class VirtualParticipantSource(EmgSource):
             self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
             self._mocap.index = int(cnt[C_MOCAP_I])
             self._in_kernel = False
-
-    def _room_for(self, n: int) -> None:
-        """Make room for ``n`` more ticks of drives."""
-        need = self._n_drives + n
-        if need > self._drives.shape[0]:
-            grown = np.zeros((max(need, 2 * self._drives.shape[0]), 2))
-            grown[: self._n_drives] = self._drives[: self._n_drives]
-            self._drives = grown
 
     def _follow_tick(self, t: float, cue: tuple[float, float], instruction: str | None) -> None:
         """One tick following the acquisition cue (Python: not in the trial blocks)."""
@@ -324,8 +318,9 @@ class VirtualParticipantSource(EmgSource):
         cursor, target, cue, instruction = _as_view(
             self._screen() if self._screen is not None else None
         )
-        self._room_for(n_due - self._k)
-        self._mocap_room(n_due - self._k)
+        n = n_due - self._k  # room for n more ticks of drives and motion-capture rows
+        self._drives = _room(self._drives, self._n_drives, n)
+        self._mbuf = _room(self._mbuf, self._n_m, n)
         if cue is None:
             self._reach(n_due, cursor, target)
             return
