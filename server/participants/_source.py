@@ -4,10 +4,11 @@
 each tick it looks at the screen (``screen()``, called once per read), decides
 (reaching policy, or cue follower while a cue is shown), steps its body, and
 samples its wrist with the virtual motion capture; then it returns the raw EMG
-samples due (``synthesize_emg_stream``, Myo-like). While no cue is shown (the
-trial blocks) a read's ticks are one compiled call (``_reach_kernel``) on the
-policy's array state (``_policy_compiled``), with the numbers of the readable
-:class:`ReachingPolicy`; the cue follower steps in Python. The data depend only on the
+samples due (``TickEmgSynth``: those of ``synthesize_emg_stream``, Myo-like, in one
+compiled call). While no cue is shown (the trial blocks) a read's ticks are one
+compiled call (``_reach_kernel``) on the policy's array state (``_policy_compiled``),
+with the numbers of the readable :class:`ReachingPolicy`; the cue follower steps in
+Python. The data depend only on the
 tick grid and what the screen showed, never on how often ``read`` is called
 (beyond the screen being sampled at the reads).
 
@@ -32,9 +33,8 @@ from server.acquisition import (
     ConnectionState,
     EmgChunk,
     EmgSource,
-    SynthState,
+    TickEmgSynth,
     default_channel_names,
-    synthesize_emg_stream,
 )
 
 from ._body import VirtualBody
@@ -74,7 +74,6 @@ from ._reach_kernel import (
     V_T0,
     V_TARGET,
     V_TARGET_SHOWN,
-    emg_drives,
     reach_run,
 )
 from ._strategy import KEEPS_LOW, ReachingStrategy
@@ -108,6 +107,16 @@ def _as_view(v: Any) -> _View:
     return cursor, target, None, None
 
 
+def _room(buf: np.ndarray, used: int, n: int) -> np.ndarray:
+    """``buf`` (rows, m), or a larger copy of its first ``used`` rows if ``n`` more do
+    not fit."""
+    if used + n <= buf.shape[0]:
+        return buf
+    grown = np.zeros((max(used + n, 2 * buf.shape[0]), buf.shape[1]))
+    grown[:used] = buf[:used]
+    return grown
+
+
 class VirtualParticipantSource(EmgSource):
     """A seeded virtual participant behind the :class:`EmgSource` interface."""
 
@@ -139,7 +148,7 @@ class VirtualParticipantSource(EmgSource):
         self._q_int = self.start_rad
         self._following = False
         self._measured: tuple[float, float] | None = None
-        self._mocap_out: list[tuple[float, float, float]] = []
+        self._no_wrist = participant.angle_source == "cue"  # no wrist to measure
         self._ready = False  # policy, follower and body exist from start() on
 
     # --- description -------------------------------------------------------------------
@@ -203,12 +212,17 @@ class VirtualParticipantSource(EmgSource):
         self.follower = CueFollower(ind, participant_rng(seed, prof, STREAM_FOLLOW), self._t0)
         self._following = False
         self._q_int = self.start_rad
-        self._emg_rng = participant_rng(seed, prof, STREAM_EMG)
-        self._synth: SynthState | None = None
-        self._emg_j = 0  # EMG samples delivered
-        self._drives = np.zeros((256, 2))  # (ext, flex) per tick since tick self._drive_k0
+        # the EMG of the drives, one compiled call per read (same samples as
+        # synthesize_emg_stream on the nearest tick's drives, see TickEmgSynth)
+        self._emg = TickEmgSynth(
+            ind.emg,
+            participant_rng(seed, prof, STREAM_EMG),
+            t0_s=self._t0,
+            dt_s=self.dt_s,
+            packet_samples=self.packet_samples,
+        )
+        self._drives = np.zeros((256, 2))  # (ext, flex) per tick not yet consumed
         self._n_drives = 0
-        self._drive_k0 = 0
         self._mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
         self._mocap_j, self._mocap_k = 0, 0  # next motion-capture sample and its tick
         self._V = np.zeros(N_V)  # the compiled read's scalars (_reach_kernel)
@@ -216,8 +230,14 @@ class VirtualParticipantSource(EmgSource):
         self._V[V_MOCAP_FS_DT] = ind.mocap_fs_hz * self.dt_s
         self._V[V_MOCAP_SD], self._V[V_MOCAP_LEAK] = ind.mocap_noise_rad, ind.urd_leak
         self._cnt = np.zeros(N_CNT, dtype=np.int64)
-        self._mout = np.zeros((64, 3))
-        self._mocap_out = []
+        # While _in_kernel, cnt holds the body's step and noise row, the motion capture's
+        # samples taken, next tick and noise row (the compiled reads own them); Python's
+        # copies are brought up to date before Python steps (_sync_counters).
+        self._in_kernel = False
+        self._karr = self._body.kernel_arrays()
+        # motion-capture samples (t_s, fe_rad, urd_rad) since drain_mocap, in rows
+        self._mbuf = np.zeros((256, 3))
+        self._n_m = 0
         self._measured = None
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
         self._ready = True
@@ -238,7 +258,7 @@ class VirtualParticipantSource(EmgSource):
     @property
     def measured_angle(self) -> tuple[float, float] | None:
         """Latest motion-capture sample (FE, URD) [rad]; None without a wrist to measure."""
-        return None if self.participant.angle_source == "cue" else self._measured
+        return None if self._no_wrist else self._measured
 
     @property
     def intended_angle(self) -> float:
@@ -259,16 +279,21 @@ class VirtualParticipantSource(EmgSource):
 
     def drain_mocap(self) -> list[tuple[float, float, float]]:
         """Motion-capture samples (t_s, fe_rad, urd_rad) since the last call."""
-        out, self._mocap_out = self._mocap_out, []
-        return out
+        if not self._ready:
+            return []
+        rows = self._mbuf[: self._n_m].tolist()
+        self._n_m = 0
+        return [(r[0], r[1], r[2]) for r in rows]
 
-    def _room_for(self, n: int) -> None:
-        """Make room for ``n`` more ticks of drives."""
-        need = self._n_drives + n
-        if need > self._drives.shape[0]:
-            grown = np.zeros((max(need, 2 * self._drives.shape[0]), 2))
-            grown[: self._n_drives] = self._drives[: self._n_drives]
-            self._drives = grown
+    def _sync_counters(self) -> None:
+        """Bring the body's and the motion capture's counters back from ``cnt`` (after
+        compiled reads), before Python steps or draws."""
+        if self._in_kernel:
+            cnt, body = self._cnt, self._body
+            body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
+            self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
+            self._mocap.index = int(cnt[C_MOCAP_I])
+            self._in_kernel = False
 
     def _follow_tick(self, t: float, cue: tuple[float, float], instruction: str | None) -> None:
         """One tick following the acquisition cue (Python: not in the trial blocks)."""
@@ -293,10 +318,13 @@ class VirtualParticipantSource(EmgSource):
         cursor, target, cue, instruction = _as_view(
             self._screen() if self._screen is not None else None
         )
-        self._room_for(n_due - self._k)
+        n = n_due - self._k  # room for n more ticks of drives and motion-capture rows
+        self._drives = _room(self._drives, self._n_drives, n)
+        self._mbuf = _room(self._mbuf, self._n_m, n)
         if cue is None:
             self._reach(n_due, cursor, target)
             return
+        self._sync_counters()
         for k in range(self._k, n_due):
             if k >= self._mocap_k:  # a motion-capture sample of the state at this tick
                 self._measure(self._t0 + k * self.dt_s)
@@ -316,22 +344,24 @@ class VirtualParticipantSource(EmgSource):
         V, cnt = self._V, self._cnt
         V[V_CURSOR], V[V_CURSOR_SHOWN] = (0.0, 0.0) if cursor is None else (cursor, 1.0)
         V[V_TARGET], V[V_TARGET_SHOWN] = (0.0, 0.0) if target is None else (target, 1.0)
-        cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
-        cnt[C_MOCAP_J], cnt[C_MOCAP_K], cnt[C_MOCAP_I] = self._mocap_j, self._mocap_k, mocap.index
+        if not self._in_kernel:
+            cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
+            cnt[C_MOCAP_J], cnt[C_MOCAP_K] = self._mocap_j, self._mocap_k
+            cnt[C_MOCAP_I] = mocap.index
+            self._karr = body.kernel_arrays()  # Python's steps may have drawn a new block
+            self._in_kernel = True
         cnt[C_REC] = self._n_drives
-        if self._mout.shape[0] < n_due - self._k:
-            self._mout = np.zeros((n_due - self._k, 3))
         k = self._k
         while k < n_due:
-            S, ring, P, Z = body.kernel_arrays()
+            S, ring, P, Z = self._karr
             done, status, n_mocap = reach_run(
                 k, n_due - k, V, p.SP, p.PS, p.PI, p.ring, p.zbuf,
-                S, ring, P, Z, mocap.noise, cnt, self._drives, self._mout,
+                S, ring, P, Z, mocap.noise, cnt, self._drives, self._mbuf[self._n_m :],
             )  # fmt: skip
             if n_mocap:
-                rows = self._mout[:n_mocap].tolist()
-                self._mocap_out += [(r[0], r[1], r[2]) for r in rows]
-                self._measured = (rows[-1][1], rows[-1][2])
+                self._n_m += n_mocap
+                last = self._mbuf[self._n_m - 1]
+                self._measured = (float(last[1]), float(last[2]))
             k += done
             if status == STATUS_DONE:
                 break
@@ -339,6 +369,7 @@ class VirtualParticipantSource(EmgSource):
                 body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
                 body.refill_noise()
                 cnt[C_BODY_ZI] = body.noise_row
+                self._karr = body.kernel_arrays()
             elif status == STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
                 mocap.refill()
                 cnt[C_MOCAP_I] = mocap.index
@@ -346,9 +377,6 @@ class VirtualParticipantSource(EmgSource):
                 p.refill_normals()
             else:
                 p.grow_history()
-        body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
-        self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
-        mocap.index = int(cnt[C_MOCAP_I])
         self._n_drives = int(cnt[C_REC])
         self._q_int = p.intended
         self._k = n_due
@@ -356,7 +384,9 @@ class VirtualParticipantSource(EmgSource):
     def _measure(self, t_s: float) -> None:
         fe, urd = self._mocap.measure(self._body.q, self._body.q_urd)
         self._measured = (fe, urd)
-        self._mocap_out.append((t_s, fe, urd))
+        row = self._mbuf[self._n_m]
+        row[0], row[1], row[2] = t_s, fe, urd
+        self._n_m += 1
 
     def read(self) -> EmgChunk:
         """EMG samples due up to ``clock()``, delivered in packets of ``packet_samples``
@@ -367,17 +397,10 @@ class VirtualParticipantSource(EmgSource):
             return self._empty()
         now = float(self._clock())
         self.advance(now)
-        fs, ps = self.fs_hz, self.packet_samples
-        n_due = math.floor((now - self._t0) * fs + 1e-9) + 1
-        n_new = ((n_due - self._emg_j) // ps) * ps
-        if n_new <= 0:
+        try:
+            t, x = self._emg.read(now, self._drives, self._n_drives)
+        finally:  # the ticks it consumed, also when the drives were refused
+            self._n_drives = self._emg.n_drives
+        if not t.shape[0]:
             return self._empty_chunk
-        t, drives, keep = emg_drives(self._emg_j, n_new, fs, fs * self.dt_s, self._t0,
-                                     self._drive_k0, self._drives, self._n_drives)  # fmt: skip
-        self._emg_j += n_new
-        self._drive_k0 += keep
-        self._n_drives -= keep  # emg_drives dropped the ticks no later sample needs
-        x, self._synth = synthesize_emg_stream(
-            drives, self.participant.emg, self._emg_rng, self._synth
-        )
-        return EmgChunk(t, x)
+        return EmgChunk.trusted(t, x)
