@@ -44,6 +44,9 @@ class _Events:
 
 
 HEADLESS_PUBLISH_HZ = 1.0  # state frames per simulated second (the last one stays readable)
+# Session time between hand-offs to storage [s]: at >= 50x real time 0.5 s of session
+# time is < 10 ms of wall time, within the live engine's ~100 ms crash budget.
+HEADLESS_FLUSH_S = 0.5
 
 
 class HeadlessEngine:
@@ -69,6 +72,7 @@ class HeadlessEngine:
             # nowhere, and building one per tick took ~7 % of the in-silico loop.
             "publish_hz": HEADLESS_PUBLISH_HZ,
             "scene_hz": HEADLESS_PUBLISH_HZ,
+            "flush_s": HEADLESS_FLUSH_S,
         }
         self.engine = Engine(
             config,

@@ -59,6 +59,8 @@ class RunnerDeps:
     external_dataset: bool = False
     # builds the session's report (``_report``); None: the analysis package's
     reporter: Reporter | None = None
+    # session time between hand-offs of buffered samples to the writer [s]
+    flush_s: float = 0.04
 
 
 def force_field_vector(protocol: Protocol, block_index: int, tau_max: float | None) -> np.ndarray:

@@ -11,6 +11,11 @@ Rates (measured, docs/runtime.md):
   leaves the GIL to the web server. The latency cost (<= 4 ms) is small next to the
   40 ms feature step and the 16.7 ms frame period.
 - ``publish_hz`` = 60 (DESIGN: websockets 60 Hz), ``scene_hz`` = 30 (viser).
+- ``flush_s`` = 40 ms of session time between hand-offs of buffered samples to the
+  writer: with the writer's 50 ms commits a killed server loses at most ~100 ms
+  (DESIGN §4). A headless engine on a fake clock (the in-silico study) runs at 50-100x
+  real time, so it hands off every 0.5 s of session time (< 10 ms of wall time) and
+  saves ~5 % of its loop.
 - the EMG source is read every ``reader_period_s`` = 5 ms (one Myo sample at 200 Hz)
   on a reader thread, so the device read, quality stage and feature filters (about
   as costly as the four controller steps) stay out of the tick.
@@ -33,6 +38,7 @@ class EngineConfig:
     step_s: float = 0.001
     publish_hz: float = 60.0
     scene_hz: float = 30.0
+    flush_s: float = 0.04
     stall_timeout_s: float = 0.5
     max_catchup_s: float = 0.1
     protocols_dir: Path = Path("protocols")
@@ -60,7 +66,8 @@ class EngineConfig:
                 f" steps of {self.step_s:g} s"
             )
         for name in (
-            "publish_hz", "scene_hz", "stall_timeout_s", "max_catchup_s", "answers_timeout_s"
+            "publish_hz", "scene_hz", "flush_s", "stall_timeout_s", "max_catchup_s",
+            "answers_timeout_s",
         ):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0")

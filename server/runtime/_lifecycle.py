@@ -92,6 +92,7 @@ def create_session(
     session = LiveSession(
         store, writer, protocol, plan,
         clock_t0_s=clock_t0_s, t_offset_s=0.0, publish=publish, faults=faults, n_channels=n_ch,
+        flush_s=deps.flush_s,
     )  # fmt: skip
     session.emit("session_created", 0.0, {"protocol": protocol.name, "plan": plan.to_records()})
     return SessionRunner(session, deps)
@@ -123,7 +124,7 @@ def open_session(
     session = LiveSession(
         store, writer, protocol, plan,
         clock_t0_s=clock_t0_s, t_offset_s=t_offset, publish=publish, faults=faults,
-        n_channels=n_ch,
+        n_channels=n_ch, flush_s=deps.flush_s,
     )  # fmt: skip
     session.resume_point = rp
     runner = SessionRunner(session, deps)

@@ -26,7 +26,7 @@ from server.runtime.payloads import Event, Payload, Progress, make_event, make_p
 from server.storage import SampleBatch, SessionStore, SessionWriter, state_schema
 from server.task import ProtocolPlan
 
-FLUSH_S = 0.04  # hand-off period of buffered samples to the writer [s]
+FLUSH_S = 0.04  # default hand-off period of buffered samples to the writer [s] (_config)
 STATE_NAMES: tuple[str, ...] = state_schema().names
 
 Publish = Callable[[str, Payload], None]
@@ -102,6 +102,7 @@ class LiveSession:
         publish: Publish,
         faults: FaultLog,
         n_channels: int,
+        flush_s: float = FLUSH_S,
     ) -> None:
         self.store = store
         self.writer = writer
@@ -114,6 +115,9 @@ class LiveSession:
         self._publish = publish
         self.faults = faults
         self.n_channels = n_channels
+        if not flush_s > 0:
+            raise ValueError(f"flush_s: must be > 0, got {flush_s}")
+        self.flush_s = float(flush_s)
         self.frontend: Any = None  # EmgFrontEnd once a source is selected
         self.source_kind: str | None = None
         # The source is a virtual participant (it looks at ``screen``): it acknowledges
@@ -201,11 +205,11 @@ class LiveSession:
             self._buffer("features", t, rows_norm)
 
     def maybe_flush(self, t_s: float) -> None:
-        """Hand everything buffered to the writer every ``FLUSH_S`` of session time: one
+        """Hand everything buffered to the writer every ``flush_s`` of session time: one
         batch per stream instead of one per tick (the writer commits every 50 ms, so a
-        crash loses at most about FLUSH_S + 50 ms of samples)."""
+        crash loses at most about flush_s + 50 ms of samples)."""
         if t_s >= self._next_flush_s:
-            self._next_flush_s = t_s + FLUSH_S
+            self._next_flush_s = t_s + self.flush_s
             self.flush_rows()
 
     def flush_rows(self) -> None:

@@ -112,6 +112,7 @@ class Engine:
             external_dataset=external_dataset,
             inline_training=cfg.inline_training,
             reporter=reporter,
+            flush_s=cfg.flush_s,
         )
         self._sources = SourceContext(
             factory=source_factory or make_source,

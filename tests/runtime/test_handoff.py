@@ -16,7 +16,9 @@ from server.runtime._streams import session_streams
 from server.storage import DataRoot, SessionStore, SessionWriter
 
 
-def _session(tmp_path: Path, **writer: Any) -> tuple[LiveSession, SessionStore, list[Any]]:
+def _session(
+    tmp_path: Path, flush_s: float = 0.04, **writer: Any
+) -> tuple[LiveSession, SessionStore, list[Any]]:
     root = DataRoot(tmp_path / "sessions")
     root.add_participant("P01")
     store = root.create_session("s01", "P01", streams=session_streams(8, 200.0))
@@ -31,6 +33,7 @@ def _session(tmp_path: Path, **writer: Any) -> tuple[LiveSession, SessionStore, 
         publish=lambda topic, payload: None,
         faults=FaultLog(report=faults.append, min_interval_s=0.0),
         n_channels=8,
+        flush_s=flush_s,
     )
     return s, store, faults
 
@@ -110,3 +113,48 @@ def test_a_full_queue_is_a_fault_and_the_next_flush_goes_on(tmp_path: Path) -> N
     writer.start()
     writer.close()
     assert store.stream_rows("state") == 16  # the first hand-off, the one queued
+
+
+def test_a_longer_flush_period_hands_off_less_often_and_stores_the_same(tmp_path: Path) -> None:
+    # The headless engine's 0.5 s period (demo/_engine.py): fewer writer calls, the
+    # same rows stored (the 256-row buffer's full blocks wait for the next hand-off).
+    stored = {}
+    for flush_s in (0.04, 0.5):
+        s, store, faults = _session(tmp_path / f"f{flush_s}", flush_s=flush_s)
+        n_calls = [0]
+        real = s.writer.append_rows
+
+        def spy(batches: Any, real: Any = real, n_calls: list[int] = n_calls) -> bool:
+            n_calls[0] += 1
+            return real(batches)
+
+        s.writer.append_rows = spy  # type: ignore[method-assign]
+        rng = np.random.default_rng(1)
+        for k in range(100):  # 1.6 s of session time
+            _fill(s, k, rng.integers(-128, 128, (3, 8)).astype(float))
+            s.maybe_flush(k * 0.016)
+        s.flush_rows()
+        s.writer.close()
+        assert faults == []
+        stored[flush_s] = (n_calls[0], store.read_stream("state"), store.read_stream("emg"))
+    # 16 ms ticks: 40 ms -> ticks 0, 3, ..., 99 (nothing left for the last call);
+    # 0.5 s -> ticks 0, 32, 64, 96, then the last call's 3 ticks.
+    assert (stored[0.04][0], stored[0.5][0]) == (34, 5)
+    for i in (1, 2):
+        t_a, cols_a = stored[0.04][i]
+        t_b, cols_b = stored[0.5][i]
+        np.testing.assert_array_equal(t_a, t_b)
+        assert cols_a.keys() == cols_b.keys()
+        for name in cols_a:
+            np.testing.assert_array_equal(cols_a[name], cols_b[name])
+
+
+def test_flush_period_must_be_positive(tmp_path: Path) -> None:
+    import pytest
+
+    from server.runtime._config import EngineConfig
+
+    with pytest.raises(ValueError, match="flush_s"):
+        _session(tmp_path, flush_s=0.0)
+    with pytest.raises(ValueError, match="flush_s"):
+        EngineConfig(flush_s=-1.0)
