@@ -31,12 +31,14 @@ from ._errors import AnalysisInputError
 from ._load import (
     ExcludedTrial,
     Geometry,
+    SessionContext,
     TrialLabels,
     answers_of,
     iter_trial_data,
     session_context,
 )
 from ._load import open_store as _open_store
+from ._windows import NotMonotoneError
 
 DEFAULT_MI_STRIDE = 10
 
@@ -108,18 +110,13 @@ def _choice_options(ctx: Any) -> dict[str, tuple[tuple[str, str], ...]]:
     return out
 
 
-def compute_session(
-    folder: str | Path, config: AnalysisConfig, *, session_report: bool = False
-) -> SessionResult:
-    """Measures of every analysed trial of the session in ``folder``; with
-    ``session_report`` also the session's own ``report.html`` in its folder (rendered
-    here, so the reports of many sessions are drawn in parallel too)."""
-    t0 = time.perf_counter()
-    store = _open_store(folder)
-    ctx = session_context(store)
+def _measure_trials(
+    ctx: SessionContext, config: AnalysisConfig, *, one_pass: bool
+) -> tuple[list[TrialRow], list[ExcludedTrial]]:
+    """Measures of every analysed trial of ``ctx`` and the trials excluded."""
     rows: list[TrialRow] = []
     excluded = list(ctx.excluded)
-    for labels, data in iter_trial_data(ctx):
+    for labels, data in iter_trial_data(ctx, one_pass=one_pass):
         key = (ctx.session_id, labels.block_index, labels.trial_index, labels.attempt)
         if isinstance(data, Exception):
             excluded.append(ExcludedTrial(*key, f"unusable samples: {data}"))
@@ -133,6 +130,23 @@ def compute_session(
                 continue
         notes = tuple(sorted({str(w.message) for w in caught if issubclass(w.category, Warning)}))
         rows.append(TrialRow(labels, m, math.degrees(float(data.q_f_rad[0])), notes))
+    return rows, excluded
+
+
+def compute_session(
+    folder: str | Path, config: AnalysisConfig, *, session_report: bool = False
+) -> SessionResult:
+    """Measures of every analysed trial of the session in ``folder``; with
+    ``session_report`` also the session's own ``report.html`` in its folder (rendered
+    here, so the reports of many sessions are drawn in parallel too)."""
+    t0 = time.perf_counter()
+    store = _open_store(folder)
+    ctx = session_context(store)
+    try:
+        rows, excluded = _measure_trials(ctx, config, one_pass=True)
+    except NotMonotoneError:
+        # A stream out of time order: the same trials, each read on its own.
+        rows, excluded = _measure_trials(ctx, config, one_pass=False)
     result = SessionResult(
         session_id=ctx.session_id,
         folder=str(store.folder),

@@ -34,6 +34,7 @@ from server.protocol import Protocol
 from server.storage import DataRoot, SessionStore, Trial
 
 from ._errors import AnalysisInputError
+from ._windows import iter_windows
 
 CONDITION_OF_KIND: dict[str, str] = {"free_space": "free", "force_field": "field"}
 MEASURE_COLUMNS: tuple[str, ...] = (
@@ -281,6 +282,13 @@ def read_trial_columns(
 def trial_data(ctx: SessionContext, labels: TrialLabels) -> TrialData:
     """The ``TrialData`` of one trial (raises MetricsInputError for unusable samples)."""
     t, cols = read_trial_columns(ctx.store, labels, MEASURE_COLUMNS)
+    return _trial_data_of(ctx, labels, t, cols)
+
+
+def _trial_data_of(
+    ctx: SessionContext, labels: TrialLabels, t: np.ndarray, cols: dict[str, np.ndarray]
+) -> TrialData:
+    """The ``TrialData`` of one trial from its window's state rows ``(t, cols)``."""
     g = ctx.geometry
     success = labels.outcome == "success"
     completion = labels.end_t_s - labels.onset_t_s if success else None
@@ -302,11 +310,27 @@ def trial_data(ctx: SessionContext, labels: TrialLabels) -> TrialData:
     )
 
 
-def iter_trial_data(ctx: SessionContext) -> Iterator[tuple[TrialLabels, TrialData | Exception]]:
-    """Each analysed trial with its data, or the exception that made it unusable."""
-    for labels in ctx.trials:
+def iter_trial_data(
+    ctx: SessionContext, *, one_pass: bool = False
+) -> Iterator[tuple[TrialLabels, TrialData | Exception]]:
+    """Each analysed trial with its data, or the exception that made it unusable.
+
+    ``one_pass``: read the state stream once for all trials (``_windows.py``); the same
+    data, but it may raise ``NotMonotoneError`` (then read with ``one_pass=False``).
+    """
+    if not one_pass:
+        for labels in ctx.trials:
+            try:
+                yield labels, trial_data(ctx, labels)
+            except (ValueError, KeyError) as exc:
+                yield labels, exc
+        return
+    names = [c for c in MEASURE_COLUMNS if c in ctx.store.streams["state"].names]
+    windows = [(lab.onset_t_s, lab.end_t_s) for lab in ctx.trials]
+    pairs = zip(ctx.trials, iter_windows(ctx.store, "state", windows, names), strict=True)
+    for labels, (t, cols) in pairs:
         try:
-            yield labels, trial_data(ctx, labels)
+            yield labels, _trial_data_of(ctx, labels, t, cols)
         except (ValueError, KeyError) as exc:
             yield labels, exc
 
