@@ -12,6 +12,10 @@ to rerun (the study's participants are: a rerun continues the session the dead w
 left). A task that raises, or that outlived its allowed worker deaths, is not lost:
 the other tasks finish, then :class:`TasksFailedError` names every failed task and
 why. A worker death is not an error of the task, so it is not retried on exceptions.
+
+A task may have follow-up tasks (``then``), submitted as soon as it delivered: the
+in-silico study measures each participant's session that way while the other
+participants still run.
 """
 
 from __future__ import annotations
@@ -86,6 +90,9 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"
 
 
+Follow = Callable[[str, Any], Sequence[tuple[str, Callable[..., Any], tuple[Any, ...]]]]
+
+
 def run_tasks(
     client: Any,
     fn: Callable[..., Any],
@@ -93,10 +100,18 @@ def run_tasks(
     on_message: Report,
     *,
     on_result: Callable[[str, Any], None] | None = None,
+    then: Follow | None = None,
 ) -> dict[str, Any]:
     """Run ``fn(*args, report)`` for each ``(name, args)`` of ``tasks`` on ``client``
     (names unique); returns ``{name: result}``. ``on_result(name, result)`` as each
-    finishes. Raises :class:`TasksFailedError` after the others finished if any failed."""
+    finishes. Raises :class:`TasksFailedError` after the others finished if any failed.
+
+    ``then(name, result)``: follow-up tasks ``(name, fn, args)`` of a task that
+    delivered, submitted at once (on the same cluster, behind the tasks already queued:
+    a worker picks them up when no first task is left for it). Their results and
+    failures are reported like the others', under their own names, after the first
+    tasks' in the returned dict.
+    """
     from distributed import as_completed
 
     names = [n for n, _ in tasks]
@@ -112,7 +127,8 @@ def run_tasks(
             client.submit(_on_worker, fn, topic, args, key=f"{name}-{run}", pure=False): name
             for name, args in tasks
         }
-        for fut in as_completed(futures):
+        pending = as_completed(futures)
+        for fut in pending:
             name = futures[fut]
             try:
                 res = fut.result()
@@ -122,6 +138,14 @@ def run_tasks(
             results[name] = res
             if on_result is not None:
                 on_result(name, res)
+            for f_name, f_fn, f_args in then(name, res) if then is not None else ():
+                if f_name in names:
+                    raise ValueError(f"task names must be unique: {f_name!r} twice")
+                names.append(f_name)
+                key = f"{f_name}-{run}"
+                follow = client.submit(_on_worker, f_fn, topic, f_args, key=key, pure=False)
+                futures[follow] = f_name
+                pending.add(follow)
     finally:
         client.unsubscribe_topic(topic)
     if failures:

@@ -109,6 +109,42 @@ def test_task_names_must_be_unique(client: Any) -> None:
         run_tasks(client, square, [("x", (1,)), ("x", (2,))], lambda m: None)
 
 
+def pid_of(x: int, report: Report) -> tuple[int, int]:
+    return x, os.getpid()
+
+
+def test_follow_up_tasks_run_after_theirs_and_are_reported_by_name(client: Any) -> None:
+    seen: list[str] = []
+
+    def then(name: str, res: Any) -> list[tuple[str, Any, tuple]]:
+        if name.startswith("m-"):
+            return []  # follow-ups have none of their own
+        fn = fail if res == 9 else pid_of
+        return [(f"m-{name}", fn, () if res == 9 else (res,))]
+
+    with pytest.raises(TasksFailedError) as info:
+        run_tasks(
+            client,
+            square,
+            [(f"t{i}", (i,)) for i in range(4)],
+            lambda m: None,
+            on_result=lambda name, res: seen.append(name),
+            then=then,
+        )
+    err = info.value
+    # Every follow-up ran on a worker with its task's result, after that task.
+    assert {n: r[0] for n, r in err.results.items() if n.startswith("m-")} == {
+        "m-t0": 0,
+        "m-t1": 1,
+        "m-t2": 4,
+    }
+    assert all(seen.index(f"m-t{i}") > seen.index(f"t{i}") for i in range(3))
+    assert os.getpid() not in {r[1] for n, r in err.results.items() if n.startswith("m-")}
+    # The failing follow-up is named; its first task delivered.
+    assert err.results["t3"] == 9
+    assert [f.name for f in err.failures] == ["m-t3"]
+
+
 def participant_killed_once(spec: Any, cfg: Any, marker: str, report: Report) -> Any:
     """The demo's participant task, whose worker is SIGKILLed after the first trial of
     its second block on the first attempt (``marker`` records that it happened)."""
