@@ -5,6 +5,7 @@
 - :func:`session_context`, :func:`trial_data`, :func:`iter_trial_data` -- a stored
   session's trials as ``server.metrics.TrialData``;
 - :func:`compute_session` / :func:`compute_sessions` -- measures per session (processes);
+  :func:`measure_task` -- the same as a ``server.cluster`` task, :func:`session_key`;
 - :func:`aggregate` -- per participant, per group and the tests;
 - :func:`render_report` -- the self-contained HTML page; :func:`study_table` -- as text.
 
@@ -20,6 +21,8 @@ from ._compute import (
     TrialRow,
     compute_session,
     compute_sessions,
+    measure_task,
+    session_key,
 )
 from ._errors import AnalysisInputError
 from ._load import (
@@ -62,11 +65,13 @@ __all__ = [
     "compute_session",
     "compute_sessions",
     "iter_trial_data",
+    "measure_task",
     "open_store",
     "read_trial_columns",
     "render_report",
     "resolve_sessions",
     "session_context",
+    "session_key",
     "study_table",
     "trial_data",
     "write_report",

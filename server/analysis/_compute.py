@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -167,10 +167,17 @@ def compute_session(
     return result
 
 
-def _measure_task(
+def measure_task(
     folder: str, config: AnalysisConfig, session_report: bool, report: Report
 ) -> SessionResult:
+    """``compute_session`` as a ``server.cluster`` task (the study measures each
+    participant's session with it as soon as the participant finished)."""
     return compute_session(folder, config, session_report=session_report)
+
+
+def session_key(folder: str | Path) -> str:
+    """The key of a session folder in ``measured`` mappings (its resolved path)."""
+    return str(Path(folder).resolve())
 
 
 def compute_sessions(
@@ -180,11 +187,16 @@ def compute_sessions(
     *,
     session_reports: bool = False,
     client: Any = None,
+    measured: Mapping[str, SessionResult] | None = None,
 ) -> list[SessionResult]:
     """``compute_session`` for each folder, in input order: tasks on ``client`` (a
     ``distributed.Client``), else on ``config.workers`` embedded worker processes, else
     here. ``progress(i, n, result)`` as each finishes. A session that fails raises
-    ``server.cluster.TasksFailedError`` naming it, after the others are measured."""
+    ``server.cluster.TasksFailedError`` naming it, after the others are measured.
+
+    ``measured``: results already computed with the same ``config`` (and, if
+    ``session_reports``, the session's report written), by :func:`session_key`; those
+    sessions are not measured again."""
     folders = [str(f) for f in folders]
     results: dict[int, SessionResult] = {}
     n = len(folders)
@@ -194,18 +206,27 @@ def compute_sessions(
         if progress is not None:
             progress(len(results), n, res)
 
-    if client is None and (config.workers == 1 or n == 1):
-        for i, f in enumerate(folders):
-            done(i, compute_session(f, config, session_report=session_reports))
+    known = dict(measured or {})
+    todo: list[int] = []
+    for i, f in enumerate(folders):
+        if session_key(f) in known:
+            done(i, known[session_key(f)])
+        else:
+            todo.append(i)
+    if not todo:
         return [results[i] for i in range(n)]
-    tasks = [(f"session-{i}", (f, config, session_reports)) for i, f in enumerate(folders)]
+    if client is None and (config.workers == 1 or len(todo) == 1):
+        for i in todo:
+            done(i, compute_session(folders[i], config, session_report=session_reports))
+        return [results[i] for i in range(n)]
+    tasks = [(f"session-{i}", (folders[i], config, session_reports)) for i in todo]
 
     def on_result(name: str, res: SessionResult) -> None:
         done(int(name.rsplit("-", 1)[1]), res)
 
     if client is not None:
-        run_tasks(client, _measure_task, tasks, lambda _m: None, on_result=on_result)
+        run_tasks(client, measure_task, tasks, lambda _m: None, on_result=on_result)
     else:
-        with open_client(workers=min(config.workers, n)) as own:
-            run_tasks(own, _measure_task, tasks, lambda _m: None, on_result=on_result)
+        with open_client(workers=min(config.workers, len(todo))) as own:
+            run_tasks(own, measure_task, tasks, lambda _m: None, on_result=on_result)
     return [results[i] for i in range(n)]

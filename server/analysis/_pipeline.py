@@ -8,7 +8,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -68,9 +68,12 @@ def analyze(
     title: str = "impedance-lab analysis",
     progress: Callable[[str], None] | None = None,
     client: Any = None,
+    measured: Mapping[str, SessionResult] | None = None,
 ) -> AnalysisOutput:
     """Analyse ``sessions`` and write the tables and reports (see the module docstring);
-    ``client``: a ``distributed.Client`` to measure the sessions on (``compute_sessions``)."""
+    ``client``: a ``distributed.Client`` to measure the sessions on; ``measured``:
+    sessions measured already, with ``config`` and their reports as ``session_reports``
+    asks (``compute_sessions``)."""
     cfg = config or AnalysisConfig()
     say = progress or (lambda _msg: None)
     folders = resolve_sessions(sessions, data_dir)
@@ -83,7 +86,9 @@ def analyze(
             f"{len(res.rows)} trials in {res.compute_s:.1f} s"
         )
 
-    results = compute_sessions(folders, cfg, done, session_reports=session_reports, client=client)
+    results = compute_sessions(
+        folders, cfg, done, session_reports=session_reports, client=client, measured=measured
+    )
     trials_csv = write_trials_csv([r for res in results for r in res.rows], out / "trials.csv")
     report, study = write_report(results, cfg, out / REPORT_NAME, title)
     summary_csv = write_summary_csv(study, out / "summary.csv")

@@ -17,6 +17,12 @@
    others have finished;
 3. analyses the participants' sessions (``server.analysis.analyze``, on the same
    client) into ``<out>/demo/analysis/`` and each session folder, and prints the table.
+   On a cluster each session's measures and its own report are a follow-up task of its
+   participant (``measure_task``), run as soon as the participant finished and a worker
+   is free (while the last participants still run), so the study's end only aggregates
+   and draws the study's report. A measure task that fails is measured again there
+   (and its error, if it stays, named there). With one worker in this process the
+   sessions are measured after the participants, as ``impedance-lab analyze`` does.
 
 Each session is written by the engine as it runs, so a demo killed half-way leaves
 valid sessions; run it again with the same ``out`` to continue them (finished
@@ -32,7 +38,15 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from server.analysis import AnalysisConfig, AnalysisOutput, analyze, study_table
+from server.analysis import (
+    AnalysisConfig,
+    AnalysisOutput,
+    SessionResult,
+    analyze,
+    measure_task,
+    session_key,
+    study_table,
+)
 from server.cluster import Report, TasksFailedError, open_client, run_tasks
 from server.protocol import Protocol
 
@@ -44,6 +58,7 @@ from ._progress import ProgressPrinter
 from ._protocol import demo_protocols, study_blocks, write_protocol
 
 CONFIG_FILE = "config.json"
+MEASURES_PREFIX = "measures/"  # task name of a session's measures: measures/<participant task>
 
 
 @dataclass(frozen=True)
@@ -99,21 +114,86 @@ def prepare_demo(cfg: DemoConfig, paths: DemoPaths) -> dict[str, Protocol]:
     return protocols
 
 
+def measure_follow_up(
+    config: AnalysisConfig | None, session_report: bool
+) -> Callable[[str, Any], list[tuple[str, Callable[..., Any], tuple[Any, ...]]]]:
+    """``run_tasks``' ``then``: a participant task's session measured with ``config``
+    (nothing if None), under the name ``measures/<task>``."""
+
+    def then(name: str, outcome: Any) -> list[tuple[str, Callable[..., Any], tuple[Any, ...]]]:
+        if config is None or name.startswith(MEASURES_PREFIX):
+            return []
+        return [(MEASURES_PREFIX + name, measure_task, (outcome.folder, config, session_report))]
+
+    return then
+
+
+def split_measures(out: dict[str, Any]) -> tuple[dict[str, Any], dict[str, SessionResult]]:
+    """``run_tasks``' results as ``({task: outcome}, {session_key: measures})``."""
+    firsts = {n: r for n, r in out.items() if not n.startswith(MEASURES_PREFIX)}
+    measured = {session_key(r.folder): r for n, r in out.items() if n.startswith(MEASURES_PREFIX)}
+    return firsts, measured
+
+
+def measures_done_line(name: str, res: Any) -> str | None:
+    """The progress line of a finished measure task (None for a participant task)."""
+    if not name.startswith(MEASURES_PREFIX):
+        return None
+    return (
+        f"measures of {name[len(MEASURES_PREFIX) :]}: session {res.session_id},"
+        f" {len(res.rows)} trials in {res.compute_s:.1f} s (on a worker)"
+    )
+
+
+def run_with_measures(
+    client: Any,
+    fn: Callable[..., Any],
+    tasks: list[tuple[str, tuple[Any, ...]]],
+    on_message: Callable[[dict], None],
+    measure: AnalysisConfig | None,
+    session_report: bool,
+    say: Callable[[str], None],
+    what: str,
+) -> tuple[dict[str, Any], dict[str, SessionResult]]:
+    """``run_tasks`` of ``tasks``, each followed by its session's measures (if
+    ``measure``); returns ``({task: result}, {session_key: measures})``. Failed first
+    tasks raise the demo's error naming them; failed measures are left out (measured
+    again by the analysis)."""
+
+    def on_result(name: str, res: Any) -> None:
+        line = measures_done_line(name, res)
+        if line is not None:
+            say(line)
+
+    then = measure_follow_up(measure, session_report)
+    try:
+        out = run_tasks(client, fn, tasks, on_message, on_result=on_result, then=then)
+    except TasksFailedError as exc:
+        lost = [f for f in exc.failures if not f.name.startswith(MEASURES_PREFIX)]
+        if lost:
+            raise tasks_failed(TasksFailedError(lost, exc.results), what) from None
+        for f in exc.failures:
+            say(f"{f.name} failed on the worker ({f.reason}); measured again below")
+        out = exc.results
+    return split_measures(out)
+
+
 def _run_participants(
     specs: list[ParticipantSpec],
     cfg: DemoConfig,
     on_message: Callable[[dict], None],
     client: Any,
-) -> list[ParticipantOutcome]:
+    measure: AnalysisConfig | None,
+    say: Callable[[str], None],
+) -> tuple[list[ParticipantOutcome], dict[str, SessionResult]]:
     if client is None:
         # In this process: M's training may use both cores.
-        return [run_participant(s, cfg, on_message, threads=2) for s in specs]
+        return [run_participant(s, cfg, on_message, threads=2) for s in specs], {}
     tasks = [(s.code, (s, cfg)) for s in specs]
-    try:
-        out = run_tasks(client, participant_task, tasks, on_message)
-    except TasksFailedError as exc:
-        raise tasks_failed(exc, "participant(s)") from None
-    return [out[s.code] for s in specs]
+    out, measured = run_with_measures(
+        client, participant_task, tasks, on_message, measure, True, say, "participant(s)"
+    )
+    return [out[s.code] for s in specs], measured
 
 
 def run_demo(
@@ -141,19 +221,21 @@ def run_demo(
         f" {cfg.scheduler or f'{cfg.workers} worker(s)'},"
         f" data root {cfg.out}"
     )
+    acfg = AnalysisConfig(mi_stride=cfg.mi_stride, workers=cfg.workers) if cfg.analyze else None
     with demo_client(cfg, len(specs)) as client:
-        outcomes = _run_participants(specs, cfg, on_message or printer, client)
+        outcomes, measured = _run_participants(specs, cfg, on_message or printer, client, acfg, say)
         t1 = time.perf_counter()
         analysis = None
-        if cfg.analyze:
+        if acfg is not None:
             say("analysing the sessions ...")
             analysis = analyze(
                 [o.folder for o in outcomes],
                 paths.analysis,
-                config=AnalysisConfig(mi_stride=cfg.mi_stride, workers=cfg.workers),
+                config=acfg,
                 title=f"In-silico study: {len(specs)} virtual participants",
                 progress=say,
                 client=client,
+                measured=measured,
             )
             say(study_table(analysis.study))
     t2 = time.perf_counter()

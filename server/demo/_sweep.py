@@ -17,7 +17,8 @@ equal a stored one's gets that model, exactly: ``_reuse.py``), and ``sweep.csv``
 ``sweep_sr.png`` and ``report.html`` (``_sweep_report.py``).
 
 Every participant of every point and seed is one task on the same Dask client
-(``server.cluster``), then each point's sessions are measured on it too. Rerunning
+(``server.cluster``), followed by its session's measures as soon as it finished
+(``_run.run_with_measures``); each point then aggregates its sessions. Rerunning
 the same sweep continues it: finished participants are recognised from their stores.
 """
 
@@ -33,12 +34,13 @@ from typing import Any
 
 from server.analysis import (
     AnalysisConfig,
+    SessionResult,
     StudySummary,
     aggregate,
     analyze,
     compute_sessions,
 )
-from server.cluster import Report, TasksFailedError, run_tasks
+from server.cluster import Report
 
 from ._config import DemoConfig, ParticipantSpec, participant_specs
 from ._identity import check_identity_file
@@ -46,7 +48,7 @@ from ._keys import UnknownKeyError, check_key
 from ._participant import DemoPaths, ParticipantOutcome
 from ._progress import ProgressPrinter
 from ._protocol import DemoSettingsError, demo_protocols, study_blocks
-from ._run import demo_client, participant_task, prepare_demo, tasks_failed
+from ._run import demo_client, participant_task, prepare_demo, run_with_measures
 
 # The demo's own settings a sweep may vary by name (everything else: protocol keys).
 DEMO_KEYS = ("trials_per_block", "evaluations", "b_max_iter", "px_per_deg")
@@ -215,6 +217,7 @@ def _measure_point(
     config: AnalysisConfig,
     client: Any,
     point_reports: bool,
+    measured: dict[str, SessionResult],
 ) -> tuple[StudySummary, Path | None]:
     if point_reports:
         a = analyze(
@@ -224,9 +227,10 @@ def _measure_point(
             session_reports=False,
             title=f"Sweep point {point.name}: {point.label()}",
             client=client,
+            measured=measured,
         )
         return a.study, a.report_html
-    results = compute_sessions(folders, config, client=client)
+    results = compute_sessions(folders, config, client=client, measured=measured)
     return aggregate(results, config), None
 
 
@@ -268,13 +272,13 @@ def run_sweep(
     acfg = AnalysisConfig(mi_stride=sweep.base.mi_stride, workers=sweep.base.workers)
     with demo_client(sweep.base, len(people)) as client:
         tasks = [(tag, (s, cfg, tag.split("/")[0])) for tag, s, cfg in people]
+        measured: dict[str, SessionResult] = {}
         if client is None:  # one worker: in this process
             outcomes = {tag: sweep_participant_task(*args, printer) for tag, args in tasks}
         else:
-            try:
-                outcomes = run_tasks(client, sweep_participant_task, tasks, printer)
-            except TasksFailedError as exc:
-                raise tasks_failed(exc, "session(s)") from None
+            outcomes, measured = run_with_measures(
+                client, sweep_participant_task, tasks, printer, acfg, False, say, "session(s)"
+            )
         results = []
         for point in points:
             mine = [o for tag, o in outcomes.items() if tag.startswith(f"{point.name}-")]
@@ -286,6 +290,7 @@ def run_sweep(
                 acfg,
                 client,
                 point_reports,
+                measured,
             )
             results.append(PointResult(point, tuple(mine), study_p, html))
     sources = [v for o in outcomes.values() for v in o.trainings.values()]

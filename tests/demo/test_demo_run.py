@@ -90,7 +90,8 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> dict:
         config=AnalysisConfig(workers=1),
         session_reports=False,
     )
-    result = run_demo(tiny_config(out, workers=2), say=lambda s: None)
+    continued: list[str] = []
+    result = run_demo(tiny_config(out, workers=2), say=continued.append)
     events = {o.code: len(root.open_session(o.session_id).events()) for o in result.participants}
     again = run_demo(
         tiny_config(out, workers=1).model_copy(update={"analyze": False}), say=lambda s: None
@@ -108,6 +109,7 @@ def demo(tmp_path_factory: pytest.TempPathFactory) -> dict:
         "sessions": sessions,
         "interim": interim,
         "result": result,
+        "continued": continued,
     }
 
 
@@ -213,3 +215,38 @@ def test_export_works_on_a_demo_session(demo: dict, tmp_path: Path) -> None:
     files = export_session(demo["out"] / sid, "csv", tmp_path / "export")
     names = {f.name for f in files}
     assert {"trials.csv", "state.csv"} <= names
+
+
+def _reprs(items: object) -> list[str]:
+    # repr of a float round-trips exactly (NaN and -0.0 included): equal reprs, equal bits
+    return [repr(x) for x in items]  # type: ignore[attr-defined]
+
+
+def test_sessions_measured_on_the_workers_equal_the_serial_analysis(
+    demo: dict, tmp_path: Path
+) -> None:
+    res = demo["result"]
+    # The continued demo (2 workers) measured every session as a follow-up task of its
+    # participant, on a worker, before the study's end ...
+    lines = demo["continued"]
+    for code in ("VA01", "VA02", "VT01"):
+        assert any(s.startswith(f"measures of {code}: session ") for s in lines), lines
+    assert lines.index("analysing the sessions ...") > max(
+        i for i, s in enumerate(lines) if s.startswith("measures of ")
+    )
+    # ... and the serial analysis of the same sessions in this process gives the same
+    # numbers: every trial's measures, the exclusions, the tables byte for byte.
+    serial = analyze(
+        [o.folder for o in res.participants],
+        tmp_path / "serial",
+        config=AnalysisConfig(mi_stride=tiny_config(demo["out"], 1).mi_stride, workers=1),
+        session_reports=False,
+    )
+    a = res.analysis
+    assert [r.session_id for r in a.results] == [r.session_id for r in serial.results]
+    for on_worker, here in zip(a.results, serial.results, strict=True):
+        assert _reprs(on_worker.rows) == _reprs(here.rows)
+        assert on_worker.excluded == here.excluded and on_worker.answers == here.answers
+    assert a.trials_csv.read_bytes() == serial.trials_csv.read_bytes()
+    assert a.summary_csv.read_bytes() == serial.summary_csv.read_bytes()
+    assert _reprs(a.study.tests) == _reprs(serial.study.tests)
