@@ -145,7 +145,7 @@ def run_tasks(
                 key = f"{f_name}-{run}"
                 follow = client.submit(_on_worker, f_fn, topic, f_args, key=key, pure=False)
                 futures[follow] = f_name
-                pending.add(follow)
+                pending.add(follow)  # type: ignore[no-untyped-call]
     finally:
         client.unsubscribe_topic(topic)
     if failures:

@@ -149,7 +149,7 @@ def run_with_measures(
     client: Any,
     fn: Callable[..., Any],
     tasks: list[tuple[str, tuple[Any, ...]]],
-    on_message: Callable[[dict], None],
+    on_message: Callable[[dict[str, Any]], None],
     measure: AnalysisConfig | None,
     session_report: bool,
     say: Callable[[str], None],
