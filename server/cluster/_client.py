@@ -10,11 +10,6 @@ machine). A worker process ends when the process that started the
 cluster dies (distributed's nanny watches its parent), so a killed study leaves no
 simulating orphans.
 
-The embedded scheduler sends a worker one task at a time (worker saturation 1.0;
-distributed's default 1.1 gives a one-thread worker two): a task queued behind a
-long one on a busy worker would wait there while another worker idles at the end of
-the study (the sessions' measures queue behind the participants).
-
 ``allowed_failures``: how many worker deaths a task may survive before the
 scheduler gives it up (``KilledWorker``); each death reruns the task on a live
 worker. Only for an embedded cluster: a real scheduler keeps its own setting.
@@ -63,11 +58,7 @@ def open_client(
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise ValueError(f"workers: must be >= 1, got {n}")
-    settings = {
-        "distributed.scheduler.allowed-failures": int(allowed_failures),
-        "distributed.scheduler.worker-saturation": 1.0,
-    }
-    with dask.config.set(settings):
+    with dask.config.set({"distributed.scheduler.allowed-failures": int(allowed_failures)}):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
