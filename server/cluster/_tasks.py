@@ -13,9 +13,9 @@ left). A task that raises, or that outlived its allowed worker deaths, is not lo
 the other tasks finish, then :class:`TasksFailedError` names every failed task and
 why. A worker death is not an error of the task, so it is not retried on exceptions.
 
-A task may have follow-up tasks (``then``), submitted as soon as it delivered: the
-in-silico study measures each participant's session that way while the other
-participants still run.
+A task may have follow-up tasks (``then``), run when a worker is free: the in-silico
+study measures each participant's session that way while the last participants
+still run.
 """
 
 from __future__ import annotations
@@ -90,6 +90,11 @@ def _reason(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"
 
 
+def _threads(client: Any) -> int:
+    """Worker threads of the cluster now (a real cluster's workers may come and go)."""
+    return int(sum(client.nthreads().values()))
+
+
 Follow = Callable[[str, Any], Sequence[tuple[str, Callable[..., Any], tuple[Any, ...]]]]
 
 
@@ -107,10 +112,9 @@ def run_tasks(
     finishes. Raises :class:`TasksFailedError` after the others finished if any failed.
 
     ``then(name, result)``: follow-up tasks ``(name, fn, args)`` of a task that
-    delivered, submitted at once (on the same cluster, behind the tasks already queued:
-    a worker picks them up when no first task is left for it). Their results and
-    failures are reported like the others', under their own names, after the first
-    tasks' in the returned dict.
+    delivered, run on the same cluster when a worker would otherwise idle (see
+    :func:`_threads`). Their results and failures are reported like the others', under
+    their own names, after the first tasks' in the returned dict.
     """
     from distributed import as_completed
 
@@ -128,24 +132,39 @@ def run_tasks(
             for name, args in tasks
         }
         pending = as_completed(futures)
+        held: list[tuple[str, Callable[..., Any], tuple[Any, ...]]] = []
+        finished = 0
+
+        def release() -> None:
+            # A follow-up is submitted only while fewer tasks run than the cluster has
+            # threads. Submitted at once, the scheduler would place it on a worker busy
+            # with a long first task (each task has its own name, so Dask does not
+            # queue them, and work stealing seldom moves them), where it waits while
+            # another worker idles.
+            while held and len(futures) - finished < max(1, _threads(client)):
+                f_name, f_fn, f_args = held.pop(0)
+                key = f"{f_name}-{run}"
+                follow = client.submit(_on_worker, f_fn, topic, f_args, key=key, pure=False)
+                futures[follow] = f_name
+                pending.add(follow)  # type: ignore[no-untyped-call]
+
         for fut in pending:
+            finished += 1
             name = futures[fut]
             try:
                 res = fut.result()
             except Exception as exc:
                 failures.append(TaskFailure(name, _reason(exc)))
-                continue
-            results[name] = res
-            if on_result is not None:
-                on_result(name, res)
-            for f_name, f_fn, f_args in then(name, res) if then is not None else ():
-                if f_name in names:
-                    raise ValueError(f"task names must be unique: {f_name!r} twice")
-                names.append(f_name)
-                key = f"{f_name}-{run}"
-                follow = client.submit(_on_worker, f_fn, topic, f_args, key=key, pure=False)
-                futures[follow] = f_name
-                pending.add(follow)  # type: ignore[no-untyped-call]
+            else:
+                results[name] = res
+                if on_result is not None:
+                    on_result(name, res)
+                for follow_up in then(name, res) if then is not None else ():
+                    if follow_up[0] in names:
+                        raise ValueError(f"task names must be unique: {follow_up[0]!r} twice")
+                    names.append(follow_up[0])
+                    held.append(follow_up)
+            release()
     finally:
         client.unsubscribe_topic(topic)
     if failures:
