@@ -205,8 +205,10 @@ class Trials(Activity):
     def _watch_source(self, t_s: float, s: LiveSession) -> None:
         """Pause (and abort the running trial) while the source is lost; resume when it
         streams again, if the pause was the loss's (see the module docstring)."""
-        source = getattr(s.frontend, "source", None)
-        state = getattr(getattr(source, "state", None), "value", None)
+        try:  # no front end, source or state: None (as nested getattr with a default)
+            state = s.frontend.source.state.value
+        except AttributeError:
+            state = None
         if state == "lost":
             # Only once the task is on the page: before that no trial starts anyway (the
             # page between a questionnaire and the task sends nothing for a moment).

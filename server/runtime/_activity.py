@@ -9,8 +9,7 @@ well under a millisecond. It talks to the world only through the context: ``emit
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -32,14 +31,16 @@ class QuestionnaireClosedError(ValueError):
     before they arrived): nothing was stored; the message says so, for the participant."""
 
 
-@dataclass(frozen=True, slots=True)
-class TickContext:
+class TickContext(NamedTuple):
     """One tick as an activity sees it (session time, seconds).
 
     ``t_s`` session time of the tick's deadline; ``step_t_s`` (n,) times of the fixed
     1 ms simulation steps this tick covers, the last equal to ``t_s``; ``rows_norm``
     (k, c) new normalised feature rows (None before calibration); ``rows_raw`` (k, c)
     new raw RMS rows; ``fe`` the front end's output (None without a source).
+
+    A named tuple (immutable, read by name): the ticker makes one per tick, and a
+    frozen dataclass cost about twice as much to build.
     """
 
     t_s: float

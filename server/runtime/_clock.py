@@ -45,7 +45,10 @@ class FakeClock:
     ``advance(dt_s)`` moves time (e.g. inside a tick to simulate compute time).
     ``jitter_s`` > 0 makes every wake-up late by a uniform random amount in
     [0, jitter_s) (seeded), to exercise the lateness accounting.
-    Thread-safe.
+    Thread-safe: ``advance`` and ``sleep_until`` update under a lock; ``now`` reads the
+    one float attribute without it (a single attribute read is atomic in CPython and
+    sees either the old or the new time, as a locked read would). The loop calls it
+    several times per tick.
     """
 
     def __init__(self, t0_s: float = 0.0, jitter_s: float = 0.0, seed: int = 0) -> None:
@@ -55,8 +58,7 @@ class FakeClock:
         self._lock = threading.Lock()
 
     def now(self) -> float:
-        with self._lock:
-            return self._t
+        return self._t
 
     def advance(self, dt_s: float) -> None:
         if dt_s < 0:

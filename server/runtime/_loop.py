@@ -33,13 +33,17 @@ _log = logging.getLogger(__name__)
 DEFAULT_SWITCH_INTERVAL_S = 0.0005
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TickInfo:
-    """What the tick function learns about its tick.
+    """What the tick function learns about its tick (read it, never change it).
 
     index: deadline index k (t = t0 + k*T); deadline_s: that deadline on the clock;
     now_s: wake-up time; periods: deadlines elapsed since the previous tick (1 when on
     time, >1 after missed deadlines, the caller catches up by that many periods).
+
+    Not frozen: the loop makes one per tick, and a frozen dataclass's construction
+    (``object.__setattr__`` per field) cost about twice as much. A named tuple would
+    shadow ``tuple.index`` with the field ``index``.
     """
 
     index: int
@@ -119,7 +123,7 @@ class LoopRunner:
             if j > k:
                 self.missed_deadlines += j - k
                 self.recent_misses.append((now, lateness, j - k))
-            info = TickInfo(index=j, deadline_s=t0 + j * T, now_s=now, periods=j - prev)
+            info = TickInfo(j, t0 + j * T, now, j - prev)
             try:
                 self._tick_fn(info)
             except Exception as exc:  # a faulty tick never stops the loop
