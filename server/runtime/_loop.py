@@ -113,10 +113,14 @@ class LoopRunner:
         k = self._next_k
         prev = k - 1
         done = 0
-        while not self._stop.is_set() and (n_ticks is None or done < n_ticks):
+        # Bound once: the loop looks them up every tick otherwise (reset_stats clears the
+        # histograms in place, so the bound methods stay theirs).
+        stopped, sleep_until, clock_now = self._stop.is_set, clock.sleep_until, clock.now
+        add_compute, add_lateness = self.compute.add, self.lateness.add
+        while not stopped() and (n_ticks is None or done < n_ticks):
             deadline = t0 + k * T
-            clock.sleep_until(deadline)
-            now = clock.now()
+            sleep_until(deadline)
+            now = clock_now()
             lateness = now - deadline
             # Deadlines that passed entirely while we slept too long are skipped.
             j = max(k, math.floor((now - t0) / T + 1e-9))
@@ -129,10 +133,10 @@ class LoopRunner:
             except Exception as exc:  # a faulty tick never stops the loop
                 self.tick_errors += 1
                 self._report(exc, info)
-            end = clock.now()
+            end = clock_now()
             compute = end - now
-            self.compute.add(compute)
-            self.lateness.add(lateness)
+            add_compute(compute)
+            add_lateness(lateness)
             self.ticks += 1
             done += 1
             if end > t0 + (j + 1) * T:
