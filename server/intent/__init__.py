@@ -12,7 +12,7 @@ from ._io import InputFileError, load_inputs_csv, load_m_config
 from ._m_model import EXT, FLEX, GeometryConfig, MConfig, MModel, build_m_model, default_mtu_params
 from ._m_step import MSignals, MState, MtuPairState, m_initial_state, m_step, with_input
 from ._mlp import MlpModelError, MlpWeights, stack_lags
-from ._signals import IntentController, StepSignals
+from ._signals import IntentController, StepSignals, step_signals
 from ._simulate import simulate
 from ._trajectory import Trajectory
 
@@ -47,5 +47,6 @@ __all__ = [
     "m_step",
     "simulate",
     "stack_lags",
+    "step_signals",
     "with_input",
 ]

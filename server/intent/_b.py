@@ -32,7 +32,7 @@ from ._b_stretch import (
     run_b_stretch,
 )
 from ._mlp import MlpWeights
-from ._signals import StepSignals
+from ._signals import StepSignals, step_signals
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,15 +173,8 @@ class BController:
         xs, out = x.tolist(), self._out.tolist()  # the same values, as floats
         q_f, dq_f = xs[X_Q_F], xs[X_DQ_F]
         self.state = BState(st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, st.deriv_z, st.history)
-        signals = StepSignals(
-            q_r_rad=st.q_r_rad,
-            dq_r_rad_s=st.dq_r_rad_s,
-            q_f_rad=q_f,
-            dq_f_rad_s=dq_f,
-            tau_r_nm=0.0,
-            tau_f_nm=out[OUT_TAU_F],
-            tau_ext_nm=out[OUT_TAU_EXT],
-            k_nm_rad=k_b,
-            d_nm_s_rad=d_b,
-        )
+        signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
+            st.q_r_rad, st.dq_r_rad_s, q_f, dq_f,
+            0.0, out[OUT_TAU_F], out[OUT_TAU_EXT], k_b, d_b,
+        )  # fmt: skip
         return k, status, signals

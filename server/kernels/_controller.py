@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from server.intent import MModel, StepSignals
+from server.intent import MModel, StepSignals, step_signals
 from server.mtu import equations as eq
 
 from ._layout import (
@@ -109,15 +109,8 @@ class MController:
     def _signals(self) -> StepSignals:
         """The signals of the last step (what ``step`` returns)."""
         st, out = self.state.tolist(), self.last.tolist()  # the same values, as floats
-        return StepSignals(
-            q_r_rad=st[ST_Q_R],
-            dq_r_rad_s=st[ST_DQ_R],
-            q_f_rad=st[ST_Q_F],
-            dq_f_rad_s=st[ST_DQ_F],
-            tau_r_nm=out[O_TAU_R],
-            tau_f_nm=out[O_TAU_F],
-            tau_ext_nm=out[O_TAU_EXT],
-            k_nm_rad=out[O_K],
-            d_nm_s_rad=out[O_D],
-            activations=(out[O_A], out[O_A + 1]),
-        )
+        return step_signals(  # StepSignals' fields in order (q_r .. d, activations)
+            st[ST_Q_R], st[ST_DQ_R], st[ST_Q_F], st[ST_DQ_F],
+            out[O_TAU_R], out[O_TAU_F], out[O_TAU_EXT], out[O_K], out[O_D],
+            (out[O_A], out[O_A + 1]),
+        )  # fmt: skip
