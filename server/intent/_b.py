@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from itertools import chain
 
 import numpy as np
@@ -63,6 +63,24 @@ class BState:
     dq_f_rad_s: float
     deriv_z: float
     history: tuple[tuple[float, ...], ...]  # newest feature rows first, n_lags long
+
+
+_BSTATE_SET = tuple(BState.__dict__[f.name].__set__ for f in fields(BState))
+
+
+def with_plant(st: BState, q_f_rad: float, dq_f_rad_s: float) -> BState:
+    """``BState(st.q_r_rad, st.dq_r_rad_s, q_f_rad, dq_f_rad_s, st.deriv_z, st.history)``
+    through the slots' setters (the frozen ``__init__``'s per-field ``object.__setattr__``
+    skipped): once per engine tick in ``run_stretch``."""
+    new: BState = object.__new__(BState)
+    a, b, c, d, e, f = _BSTATE_SET
+    a(new, st.q_r_rad)
+    b(new, st.dq_r_rad_s)
+    c(new, q_f_rad)
+    d(new, dq_f_rad_s)
+    e(new, st.deriv_z)
+    f(new, st.history)
+    return new
 
 
 def b_initial_state(model: BModel, q0_rad: float = 0.0) -> BState:
@@ -172,7 +190,7 @@ class BController:
             return k, status, None
         xs, out = x.tolist(), self._out.tolist()  # the same values, as floats
         q_f, dq_f = xs[X_Q_F], xs[X_DQ_F]
-        self.state = BState(st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, st.deriv_z, st.history)
+        self.state = with_plant(st, q_f, dq_f)
         signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
             st.q_r_rad, st.dq_r_rad_s, q_f, dq_f,
             0.0, out[OUT_TAU_F], out[OUT_TAU_EXT], k_b, d_b,

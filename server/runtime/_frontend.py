@@ -24,8 +24,7 @@ import math
 import threading
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -48,11 +47,13 @@ RawSink = Callable[[np.ndarray, np.ndarray], None]  # (t_loop_s (n,), samples (n
 _Read = tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[Any]]
 
 
-@dataclass(frozen=True, slots=True)
-class FrontEndOutput:
+class FrontEndOutput(NamedTuple):
     """One poll: ``n_new`` raw samples; ``rows`` (k, c) raw RMS with ``row_t_s`` (k,)
     on the loop clock; ``arrival_s`` loop time of the read that delivered the newest
-    sample (None if none yet); ``watchdog`` "stalled"/"recovered"/None."""
+    sample (None if none yet); ``watchdog`` "stalled"/"recovered"/None.
+
+    A named tuple (immutable, read by name): one per tick, cheaper to build than a
+    frozen dataclass."""
 
     n_new: int
     rows: np.ndarray
