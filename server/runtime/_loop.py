@@ -33,13 +33,17 @@ _log = logging.getLogger(__name__)
 DEFAULT_SWITCH_INTERVAL_S = 0.0005
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(slots=True)
 class TickInfo:
-    """What the tick function learns about its tick.
+    """What the tick function learns about its tick (read it, never change it).
 
     index: deadline index k (t = t0 + k*T); deadline_s: that deadline on the clock;
     now_s: wake-up time; periods: deadlines elapsed since the previous tick (1 when on
     time, >1 after missed deadlines, the caller catches up by that many periods).
+
+    Not frozen: the loop makes one per tick, and a frozen dataclass's construction
+    (``object.__setattr__`` per field) cost about twice as much. A named tuple would
+    shadow ``tuple.index`` with the field ``index``.
     """
 
     index: int
@@ -109,26 +113,30 @@ class LoopRunner:
         k = self._next_k
         prev = k - 1
         done = 0
-        while not self._stop.is_set() and (n_ticks is None or done < n_ticks):
+        # Bound once: the loop looks them up every tick otherwise (reset_stats clears the
+        # histograms in place, so the bound methods stay theirs).
+        stopped, sleep_until, clock_now = self._stop.is_set, clock.sleep_until, clock.now
+        add_compute, add_lateness = self.compute.add, self.lateness.add
+        while not stopped() and (n_ticks is None or done < n_ticks):
             deadline = t0 + k * T
-            clock.sleep_until(deadline)
-            now = clock.now()
+            sleep_until(deadline)
+            now = clock_now()
             lateness = now - deadline
             # Deadlines that passed entirely while we slept too long are skipped.
             j = max(k, math.floor((now - t0) / T + 1e-9))
             if j > k:
                 self.missed_deadlines += j - k
                 self.recent_misses.append((now, lateness, j - k))
-            info = TickInfo(index=j, deadline_s=t0 + j * T, now_s=now, periods=j - prev)
+            info = TickInfo(j, t0 + j * T, now, j - prev)
             try:
                 self._tick_fn(info)
             except Exception as exc:  # a faulty tick never stops the loop
                 self.tick_errors += 1
                 self._report(exc, info)
-            end = clock.now()
+            end = clock_now()
             compute = end - now
-            self.compute.add(compute)
-            self.lateness.add(lateness)
+            add_compute(compute)
+            add_lateness(lateness)
             self.ticks += 1
             done += 1
             if end > t0 + (j + 1) * T:
