@@ -135,8 +135,17 @@ def _finished_session(root: DataRoot, sid: str, protocol: Protocol) -> SessionSt
 
 
 def _model_sources(store: SessionStore) -> dict[str, str]:
-    """Method -> "reused" (the stored model has a ``reused`` record) or "trained"."""
-    return {m.kind: "reused" if "reused" in m.parameters else "trained" for m in store.models()}
+    """Method -> "reused" (the stored model has a ``reused`` record of another session)
+    or "trained" (here, or ahead of the session by ``train_participant``: a record
+    without a session)."""
+    return {m.kind: _source(m.parameters) for m in store.models()}
+
+
+def _source(doc: dict[str, Any]) -> str:
+    reused = doc.get("reused")
+    if not isinstance(reused, dict) or reused.get("session_id") is None:
+        return "trained"
+    return "reused"
 
 
 def _finished_trials(store: SessionStore) -> tuple[int, int]:
@@ -152,6 +161,59 @@ def _block_done(state: dict[str, Any], block_index: int) -> bool:
         if s.get("kind") == "trials" and s.get("block_index") == block_index
     ]
     return bool(steps) and set(steps) <= set(state.get("steps_done", []))
+
+
+def _trainer(
+    spec: ParticipantSpec, cfg: DemoConfig, protocol: Protocol, report: Report, threads: int
+) -> tuple[Any, ReusingTrainer | None]:
+    """The participant's trainer (``SessionTrainer`` reporting to ``report``), wrapped
+    in a ``ReusingTrainer`` on the run's training store when ``cfg.reuse_training``."""
+    paths = DemoPaths(cfg.out)
+    ms, bs = training_settings(protocol, threads)
+    trainer: Any = _ReportingTrainer(
+        SessionTrainer(protocol.training.m.bounds, ms, bs), spec.code, report
+    )
+    if not cfg.reuse_training:
+        return trainer, None
+    if cfg.training_store is None:
+        tstore = TrainingStore(paths.trainings, root=cfg.out)
+    else:  # a sweep's, in its --out
+        tstore = TrainingStore(cfg.training_store)
+    reusing = ReusingTrainer(
+        trainer, tstore, protocol, ms, bs, participant=spec.code, report=report
+    )
+    return reusing, reusing
+
+
+def train_participant(
+    spec: ParticipantSpec, cfg: DemoConfig, report: Report, *, threads: int = 1
+) -> dict[str, str]:
+    """Synthesise ``spec``'s training data and train its M and B into the run's training
+    store, ahead of its session (which then gets the stored models: ``_reuse.py``, bit
+    for bit the same). Returns method -> "trained" / "reused" ({} for a participant
+    whose session is finished). Needs ``cfg.reuse_training``: without a store there is
+    nothing to train ahead into."""
+    if not cfg.reuse_training:
+        raise ValueError("train_participant: needs reuse_training (the models go to its store)")
+    paths = DemoPaths(cfg.out)
+    protocol = participant_protocol(spec, paths)
+    root = DataRoot(cfg.out)
+    existing = root.sessions_of(spec.code) if spec.code in root.participants() else []
+    if existing and _finished_session(root, existing[-1], protocol) is not None:
+        return {}
+    ds_folder = _dataset(spec, protocol, paths.datasets / spec.code, report)
+    dataset = load_dataset(
+        ds_folder,
+        train_fraction=protocol.training.train_fraction,
+        split_seed=protocol.training.split_seed,
+    )
+    _, reusing = _trainer(spec, cfg, protocol, report, threads)
+    assert reusing is not None
+    for method in ("M", "B"):
+        report({"kind": "stage", "code": spec.code, "stage": f"training {method} (ahead)"})
+        reusing.train(method, dataset, lambda info: None)
+    report({"kind": "trained", "code": spec.code, "outcomes": dict(reusing.outcomes)})
+    return dict(reusing.outcomes)
 
 
 def participant_protocol(spec: ParticipantSpec, paths: DemoPaths) -> Protocol:
@@ -193,19 +255,7 @@ def run_participant(
         split_seed=protocol.training.split_seed,
     )
     timings["dataset"] = time.perf_counter() - t0
-    ms, bs = training_settings(protocol, threads)
-    trainer: Any = _ReportingTrainer(
-        SessionTrainer(protocol.training.m.bounds, ms, bs), spec.code, report
-    )
-    reusing: ReusingTrainer | None = None
-    if cfg.reuse_training:
-        if cfg.training_store is None:
-            tstore = TrainingStore(paths.trainings, root=cfg.out)
-        else:  # a sweep's, in its --out
-            tstore = TrainingStore(cfg.training_store)
-        trainer = reusing = ReusingTrainer(
-            trainer, tstore, protocol, ms, bs, participant=spec.code, report=report
-        )
+    trainer, reusing = _trainer(spec, cfg, protocol, report, threads)
     failures: list[str] = []
 
     def on_event(ev: dict[str, Any]) -> None:

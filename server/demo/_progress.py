@@ -88,7 +88,7 @@ class ProgressPrinter:
         now = self.clock()
         if kind == "stage":
             stage = str(msg["stage"])
-            if stage.startswith("training"):
+            if stage.startswith("training") and self.trainings.get(code, 0) < 2:
                 self._train_t0.setdefault(code, now)
             self.say(f"{self._who(code)}: {stage}")
         elif kind == "session":
@@ -106,6 +106,11 @@ class ProgressPrinter:
                 f" best cost {msg.get('best_cost', float('nan')):.4g} rad,"
                 + (" ETA after the next report" if eta is None else f" ETA {_fmt_s(eta)}")
             )
+        elif kind == "trained":  # trained ahead of the session (``train_participant``)
+            if code in self._train_t0:
+                self._train_done(code, now)
+            self.trainings[code] = 2
+            self.say(f"{self._who(code)}: models ready")
         elif kind == "block":
             if code in self._train_t0:  # the trainings are over
                 self._train_done(code, now)

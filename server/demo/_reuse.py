@@ -199,6 +199,12 @@ class ReusingTrainer:
         if isinstance(doc.get("dataset"), dict):
             doc["dataset"]["path"] = ds.path  # the content is equal: the key says so
         digest = str(entry["digest"])
+        where = origin.get("session_folder") or origin.get("session_id")
+        text = (
+            f"reused from training {digest[:16]} of session {where}"
+            if where is not None
+            else f"trained ahead for {origin.get('participant')} (training {digest[:16]})"
+        )
         doc["reused"] = {
             "training": digest,
             "file": _rel(self.store.path(digest), self.store.root),
@@ -206,8 +212,7 @@ class ReusingTrainer:
             "session_id": origin.get("session_id"),
             "session_folder": origin.get("session_folder"),
             "dataset_path": origin.get("dataset_path"),
-            "text": f"reused from training {digest[:16]} of session"
-            f" {origin.get('session_folder') or origin.get('session_id')}",
+            "text": text,
         }
         return doc
 

@@ -53,12 +53,14 @@ from server.protocol import Protocol
 from ._config import DemoConfig, ParticipantSpec, participant_specs
 from ._engine import DemoRunError
 from ._identity import check_identity_file
-from ._participant import DemoPaths, ParticipantOutcome, run_participant
+from ._participant import DemoPaths, ParticipantOutcome, run_participant, train_participant
 from ._progress import ProgressPrinter
 from ._protocol import demo_protocols, study_blocks, write_protocol
 
 CONFIG_FILE = "config.json"
 MEASURES_PREFIX = "measures/"  # task name of a session's measures: measures/<participant task>
+TRAIN_PREFIX = "train/"  # task name of a participant's training ahead: train/<participant>
+Tasks = list[tuple[str, Callable[..., Any], tuple[Any, ...]]]
 
 
 @dataclass(frozen=True)
@@ -78,6 +80,15 @@ def participant_task(spec: ParticipantSpec, cfg: DemoConfig, report: Report) -> 
         # Not every exception pickles back to the client (e.g. ProtocolError): send text.
         tb = "".join(traceback.format_exception(exc))
         raise DemoRunError(f"participant {spec.code}: {type(exc).__name__}: {exc}\n{tb}") from None
+
+
+def train_task(spec: ParticipantSpec, cfg: DemoConfig, report: Report) -> dict[str, str]:
+    """A participant's training data and models ahead of its session, on a worker."""
+    try:
+        return train_participant(spec, cfg, report, threads=1)
+    except Exception as exc:
+        tb = "".join(traceback.format_exception(exc))
+        raise DemoRunError(f"training of {spec.code}: {type(exc).__name__}: {exc}\n{tb}") from None
 
 
 @contextlib.contextmanager
@@ -129,8 +140,9 @@ def measure_follow_up(
 
 
 def split_measures(out: dict[str, Any]) -> tuple[dict[str, Any], dict[str, SessionResult]]:
-    """``run_tasks``' results as ``({task: outcome}, {session_key: measures})``."""
-    firsts = {n: r for n, r in out.items() if not n.startswith(MEASURES_PREFIX)}
+    """``run_tasks``' results as ``({task: outcome}, {session_key: measures})`` (the
+    trainings ahead left out)."""
+    firsts = {n: r for n, r in out.items() if not n.startswith((MEASURES_PREFIX, TRAIN_PREFIX))}
     measured = {session_key(r.folder): r for n, r in out.items() if n.startswith(MEASURES_PREFIX)}
     return firsts, measured
 
@@ -154,6 +166,8 @@ def run_with_measures(
     session_report: bool,
     say: Callable[[str], None],
     what: str,
+    *,
+    after: Callable[[str, Any], Tasks] | None = None,
 ) -> tuple[dict[str, Any], dict[str, SessionResult]]:
     """``run_tasks`` of ``tasks``, each followed by its session's measures (if
     ``measure``); returns ``({task: result}, {session_key: measures})``. Failed first
@@ -165,11 +179,17 @@ def run_with_measures(
         if line is not None:
             say(line)
 
-    then = measure_follow_up(measure, session_report)
+    measures = measure_follow_up(measure, session_report)
+
+    def then(name: str, res: Any) -> Tasks:
+        nexts = after(name, res) if after is not None else []
+        return nexts or measures(name, res)
+
     try:
         out = run_tasks(client, fn, tasks, on_message, on_result=on_result, then=then)
     except TasksFailedError as exc:
         lost = [f for f in exc.failures if not f.name.startswith(MEASURES_PREFIX)]
+        # A participant whose training ahead failed never ran: name the participant.
         if lost:
             raise tasks_failed(TasksFailedError(lost, exc.results), what) from None
         for f in exc.failures:
@@ -189,10 +209,29 @@ def _run_participants(
     if client is None:
         # In this process: M's training may use both cores.
         return [run_participant(s, cfg, on_message, threads=2) for s in specs], {}
-    tasks = [(s.code, (s, cfg)) for s in specs]
+    if not cfg.reuse_training:
+        tasks = [(s.code, (s, cfg)) for s in specs]
+        out, measured = run_with_measures(
+            client, participant_task, tasks, on_message, measure, True, say, "participant(s)"
+        )
+        return [out[s.code] for s in specs], measured
+    # Training ahead: each participant's training data and models are a task of their
+    # own, followed by its session (which gets the stored models, bit for bit) and
+    # then its measures. Three smaller tasks per participant fill the two workers more
+    # evenly than one long one: the study's last participant no longer runs alone.
+    by_code = {s.code: s for s in specs}
+
+    def session_after_training(name: str, res: Any) -> Tasks:
+        if not name.startswith(TRAIN_PREFIX):
+            return []
+        spec = by_code[name[len(TRAIN_PREFIX) :]]
+        return [(spec.code, participant_task, (spec, cfg))]
+
+    trainings = [(TRAIN_PREFIX + s.code, (s, cfg)) for s in specs]
     out, measured = run_with_measures(
-        client, participant_task, tasks, on_message, measure, True, say, "participant(s)"
-    )
+        client, train_task, trainings, on_message, measure, True, say, "participant(s)",
+        after=session_after_training,
+    )  # fmt: skip
     return [out[s.code] for s in specs], measured
 
 

@@ -183,6 +183,23 @@ def test_continued_demo_completes_every_session(demo: dict) -> None:
     assert {t.outcome for t in va02} <= {"success", "timeout", "interrupted"}
 
 
+def test_continued_demo_trained_ahead_of_each_session(demo: dict) -> None:
+    # On two workers each participant's training is a task ahead of its session: VT01
+    # (new) trained there, its session got the stored models and counts them as
+    # trained; VA01 and VA02 found theirs in the store (trained by the first run).
+    text = "\n".join(demo["continued"])
+    assert "participant 3 of 3 (VT01): training M (ahead)" in text
+    assert "participant 3 of 3 (VT01): models ready" in text
+    assert "participant 3 of 3 (VT01): M: trained ahead for VT01 (training " in text
+    assert text.index("(VT01): models ready") < text.index("(VT01): session ")
+    by_code = {o.code: o for o in demo["result"].participants}
+    assert by_code["VT01"].trainings == {"M": "trained", "B": "trained"}
+    root = DataRoot(demo["out"], create=False)
+    models = {m.kind: m.parameters for m in root.open_session(by_code["VT01"].session_id).models()}
+    assert models["M"]["reused"]["participant"] == "VT01"
+    assert models["M"]["reused"]["session_id"] is None  # trained ahead, in no session
+
+
 def test_continued_demo_writes_analysis_and_report(demo: dict) -> None:
     res = demo["result"]
     a = res.analysis
