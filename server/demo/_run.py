@@ -14,7 +14,11 @@
    training may then use two threads). A worker that dies mid-participant makes the
    scheduler run that participant again, which continues the session the dead
    worker left; a participant that fails is named in the DemoRunError, after the
-   others have finished;
+   others have finished. On a cluster with training reuse (the default) each
+   participant is first a training task (``train/<code>``: its training data, M and B
+   into the run's training store, ``_participant.train_participant``), whose
+   follow-up is the participant's session (it gets the stored models, bit for bit):
+   smaller tasks pack the workers better, so the last participant does not run alone;
 3. analyses the participants' sessions (``server.analysis.analyze``, on the same
    client) into ``<out>/demo/analysis/`` and each session folder, and prints the table.
    On a cluster each session's measures and its own report are a follow-up task of its
