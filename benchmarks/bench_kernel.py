@@ -14,7 +14,8 @@
 - throughput at the training steps ``--steps-ms`` (``[training.m] step_ms``, the
   framework of ``server.training.training_config``): the same 2-group use, in ns per
   simulated trial-ms (what a training evaluation costs per ms of recorded trial) and
-  per step of that size, against 1 ms. A coarser step changes the answer (docs/kernels.md);
+  per step of that size, against 1 ms, and per step with the annealing's looser Newton
+  tolerance (``BE_TOL_TRAIN_M``). A coarser step changes the answer (docs/kernels.md);
   The candidates tried and rejected for the training (lock-step trials, ``prange``,
   fastmath) and their figures are in docs/kernels.md.
   Goals (issues 2 and 16): ratio >= 100x, <= 300 ns per trial-step.
@@ -64,6 +65,7 @@ def _steps_table(args, model, groups, pool, trial_ms: int) -> dict[float, float]
     returns {step_ms: wall ns per simulated trial-ms}."""
     from server.intent import build_m_model
     from server.kernels import cost_batch, steps_per_feature_row
+    from server.mtu import equations as eq
     from server.training import training_config
 
     print(f"throughput at the training steps (2 groups on 2 threads, {trial_ms} trial-ms):")
@@ -73,17 +75,23 @@ def _steps_table(args, model, groups, pool, trial_ms: int) -> dict[float, float]
         m = model if step == 1.0 else build_m_model(training_config(model.config, step))
         spr = steps_per_feature_row(m)
 
-        def fn(m=m):
-            return list(pool.map(lambda g: cost_batch(m, g[0], g[1], g[2]), groups))
+        def fn(m=m, tol=eq.BE_TOL_M):
+            return list(
+                pool.map(lambda g: cost_batch(m, g[0], g[1], g[2], None, None, tol), groups)
+            )
 
         fn()
         w, c = _best(fn, max(2, args.repeat // 2))
+        # the annealing's own cost: Newton stops at BE_TOL_TRAIN_M (server.mtu._implicit)
+        _, c_t = _best(lambda: fn(tol=eq.BE_TOL_TRAIN_M), max(2, args.repeat // 2))
         ref = ref or c
         n_steps = trial_ms * spr // 40
         print(
             f"  step {step:4g} ms ({spr:2d} per 40 ms row): {w / trial_ms * 1e9:7.1f} ns wall, "
             f"{c / trial_ms * 1e9:7.1f} ns CPU per simulated trial-ms; "
-            f"{c / n_steps * 1e9:6.0f} ns CPU per step; CPU x{ref / c:4.1f} against 1 ms"
+            f"{c / n_steps * 1e9:6.0f} ns CPU per step; CPU x{ref / c:4.1f} against 1 ms; "
+            f"training's Newton tolerance {c_t / n_steps * 1e9:4.0f} ns CPU per step "
+            f"(x{c / c_t:4.2f})"
         )
         out[step] = w / trial_ms * 1e9
     return out

@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike, NDArray
 from server.control import ForceField
 from server.intent import MModel, SimulationInputError, Trajectory, check_inputs
 from server.intent.columns import trajectory_from_columns
+from server.mtu import equations as eq
 from server.protocol import FEATURE_PERIOD_MS
 
 from ._m_kernel import cost_m, simulate_m, simulate_m_field
@@ -70,15 +71,19 @@ def cost_batch(
     trial_start: NDArray[np.int64],
     steps_per_row: int | None = None,
     p: NDArray[np.float64] | None = None,
+    newton_tol_m: float = eq.BE_TOL_M,
 ) -> NDArray[np.float64]:
     """The ``C_*`` cost vector of ``cost_m`` for the model (or parameters ``p``, (2, 19)).
 
     No validation beyond shapes: the trainer validates the dataset once and calls
     this thousands of times. ``steps_per_row`` None: 40 ms per row at the model's dt.
+    ``newton_tol_m``: the MTUs' Newton tolerance [m]; the default is the framework's own
+    (bit for bit ``simulate_batch``'s step); the training's objective passes
+    ``BE_TOL_TRAIN_M``.
     """
     steps_per_row = _steps(model, steps_per_row)
     pp = model.p if p is None else p
     return cost_m(
         e_rows, q_target_rad, trial_start, int(steps_per_row), pp, model.geom, model.act,
-        model.joint.vector, model.lim, model.options(), model.delay_steps,
+        model.joint.vector, model.lim, model.options(), model.delay_steps, float(newton_tol_m),
     )  # fmt: skip

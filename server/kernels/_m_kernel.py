@@ -128,7 +128,7 @@ def init_state(st, q0, e0, e1, p, geom, act, delay):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _mtu_update(i, st, c, p, geom, act, delay, pos, dq_r, dt, clamp, out):
+def _mtu_update(i, st, c, p, geom, act, delay, pos, dq_r, dt, clamp, out, tol_m):
     """Activation, geometry and contraction of MTU i; returns its joint-space inputs."""
     e = st[ST_E + i]
     new_pos = pos
@@ -140,8 +140,8 @@ def _mtu_update(i, st, c, p, geom, act, delay, pos, dq_r, dt, clamp, out):
     l_mtu, r, dr = mtu_kinematics_sc(
         st[ST_SIN_Q_R], st[ST_COS_Q_R], geom[i, 0], geom[i, 1], geom[i, 2]
     )
-    s = eq.be_step_c(
-        st[ST_L_CE + i], st[ST_V + i], st[ST_V_PREV + i], l_mtu, r * dq_r, a, dt, c, clamp
+    s = eq.be_step_tol(
+        st[ST_L_CE + i], st[ST_V + i], st[ST_V_PREV + i], l_mtu, r * dq_r, a, dt, c, clamp, tol_m
     )
     st[ST_V_PREV + i] = st[ST_V + i]
     st[ST_L_CE + i] = s[eq.B_L_CE]
@@ -170,16 +170,23 @@ def _mtu_update(i, st, c, p, geom, act, delay, pos, dq_r, dt, clamp, out):
 @njit(cache=True, nogil=True)
 def step_m(st, tau_ext, c0, c1, p, geom, act, joint, lim, opts, delay, out):
     """Advance ``st`` by one step in place; write the step's signals into ``out`` (N_OUT)."""
+    step_m_tol(st, tau_ext, c0, c1, p, geom, act, joint, lim, opts, delay, out, eq.BE_TOL_M)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def step_m_tol(st, tau_ext, c0, c1, p, geom, act, joint, lim, opts, delay, out, tol_m):
+    """``step_m`` with the MTUs' Newton stopping at updates below ``tol_m`` [m]
+    (``server.mtu.equations.be_step_tol``; ``step_m`` is ``BE_TOL_M``)."""
     dt = opts[OPT_DT]
     clamp = opts[OPT_CLAMP] != 0.0
     q_r = st[ST_Q_R]
     dq_r = st[ST_DQ_R]
     pos = int(st[ST_DELAY_POS])
     f0, r0, dr0, k0, d0, fb0, fail0, _ = _mtu_update(
-        0, st, c0, p, geom, act, delay, pos, dq_r, dt, clamp, out
+        0, st, c0, p, geom, act, delay, pos, dq_r, dt, clamp, out, tol_m
     )
     f1, r1, dr1, k1, d1, fb1, fail1, new_pos = _mtu_update(
-        1, st, c1, p, geom, act, delay, pos, dq_r, dt, clamp, out
+        1, st, c1, p, geom, act, delay, pos, dq_r, dt, clamp, out, tol_m
     )
     st[ST_DELAY_POS] = new_pos
 
@@ -284,15 +291,17 @@ def simulate_m_field(
 
 @njit(cache=True, nogil=True)
 def cost_m(
-    e_rows, q_target, trial_start, steps_per_row, p, geom, act, joint, lim, opts, delay_steps
-):
+    e_rows, q_target, trial_start, steps_per_row, p, geom, act, joint, lim, opts, delay_steps,
+    tol_m,
+):  # fmt: skip
     """Training cost pieces over many trials, no force field, nothing stored.
 
     e_rows (k, 2) normalised inputs at the feature rate; q_target (k,) measured angle
     [rad] at the same instants; trial_start (n_trials + 1,) row offsets. Each trial
     starts at rest at its first target angle. The simulated q_f and q_r are compared
     with q_target at the end of each row's hold (the instant the next feature
-    arrives). Returns the ``C_*`` vector; stops early on a non-finite state.
+    arrives). ``tol_m``: the MTUs' Newton tolerance [m] (``step_m_tol``). Returns the
+    ``C_*`` vector; stops early on a non-finite state.
     """
     res = np.zeros(N_COST)
     st = np.empty(N_STATE)
@@ -312,7 +321,7 @@ def cost_m(
             st[ST_E] = e_rows[row, 0]
             st[ST_E + 1] = e_rows[row, 1]
             for _ in range(steps_per_row):
-                step_m(st, 0.0, c0, c1, p, geom, act, joint, lim, opts, delay, out)
+                step_m_tol(st, 0.0, c0, c1, p, geom, act, joint, lim, opts, delay, out, tol_m)
                 res[C_K_VIOL] += out[O_K_VIOL]
                 res[C_D_VIOL] += out[O_D_VIOL]
                 res[C_FALLBACK] += out[O_FALLBACK]

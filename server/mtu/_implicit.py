@@ -42,6 +42,17 @@ from ._elements import (
 from ._velocity import solve, state_from_parts
 
 BE_TOL_M = 2e-9
+# The training's cost evaluations accept a Newton update below this size instead
+# (``be_step_tol``). Sized by the remainder ~M dl^2 with M = |g''/(2 g')| <~ 1/(2 x)
+# ~ 5e3 1/m (above): sqrt(2e-9 / 5e3) = 6.3e-7 m. Measured on the 8 ms training split
+# (5 parameter points, 36 k MTU-steps each, against the same step at BE_TOL_M): l_CE
+# differs by 1e-11 m on average and at most 6e-8 m (where the bound on M does not
+# hold). Most first updates from the extrapolated start are 1e-7-1e-6 m at 8 ms, so
+# about half the steps end after one velocity evaluation instead of two
+# (benchmarks/RESULTS.md "Newton tolerance of M's training"). Not exact: the training's
+# answer changes within its seed-to-seed spread. The live loop, the readable framework
+# and every stored evaluation keep BE_TOL_M.
+BE_TOL_TRAIN_M = 6.3e-7
 # Generous: near the branch kink with little damping Newton creeps from one side.
 BE_MAX_ITER = 50
 # Lower bound of g' = 1 - dt dv/dl: keeps Newton's direction should dv/dl > 0
@@ -60,6 +71,14 @@ STATUS_CLAMPED = 2
 @register_jitable
 def be_step_c(l_ce, v_ce, v_ce_prev, l_mtu_next, dl_mtu_next, a_next, dt, c, clamp):
     """:func:`be_step` taking the derived constants ``c = derive(p)``."""
+    return be_step_tol(l_ce, v_ce, v_ce_prev, l_mtu_next, dl_mtu_next, a_next, dt, c, clamp,
+                       BE_TOL_M)  # fmt: skip
+
+
+@register_jitable
+def be_step_tol(l_ce, v_ce, v_ce_prev, l_mtu_next, dl_mtu_next, a_next, dt, c, clamp, tol_m):
+    """:func:`be_step_c` stopping Newton when the update is below ``tol_m`` [m]
+    (``BE_TOL_M``: ``be_step_c`` itself; ``BE_TOL_TRAIN_M``: the training's cost)."""
     l_opt = c[C_LOPT]
     max_step = BE_MAX_STEP_REL * l_opt
     u = dl_mtu_next
@@ -88,7 +107,7 @@ def be_step_c(l_ce, v_ce, v_ce_prev, l_mtu_next, dl_mtu_next, a_next, dt, c, cla
                 aa, da, bb, db = hill_eccentric(fi, dfi, a_next, aa, da, bb, c)
             s = state_from_parts(v, u, a_next, fi, dfi, fp, kp, fs, ks, aa, da, bb, db, c)
             return (l, v) + s + (0, n, STATUS_CLAMPED)  # noqa: RUF005 (numba tuples)
-        if abs(step) < BE_TOL_M:
+        if abs(step) < tol_m:
             status = 0
             dl = step
             break

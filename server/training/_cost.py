@@ -153,6 +153,8 @@ class MObjective:
     context manager) to release it. The integration step is ``model.dt_s`` (a coarse
     training step: a model of ``training_config``); ``steps_per_row`` follows from it
     (40 ms per feature row), and a different value given is an error.
+    ``newton_tol_m``: the MTUs' Newton tolerance [m] (``cost_batch``); the default is the
+    framework's own, the annealing's objective uses ``BE_TOL_TRAIN_M``.
     """
 
     def __init__(
@@ -168,6 +170,7 @@ class MObjective:
         x_ref: np.ndarray | None = None,
         threads: int = 2,
         steps_per_row: int | None = None,
+        newton_tol_m: float = eq.BE_TOL_M,
     ) -> None:
         if signal not in ("q_f", "q_r"):
             raise ValueError(f"signal: expected 'q_f' or 'q_r', got {signal!r}")
@@ -196,6 +199,7 @@ class MObjective:
             )
         self.steps_per_row = spr
         self.dt_s = model.dt_s
+        self.newton_tol_m = float(newton_tol_m)
         self.groups = _groups(rows, N_GROUPS)
         self.n_rows = int(rows.q_rad.shape[0])
         self._pool = ThreadPoolExecutor(max_workers=threads) if threads > 1 else None
@@ -215,7 +219,9 @@ class MObjective:
         """The kernel's C_* vector over all groups (sums; maxima where a maximum)."""
 
         def one(g: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
-            return cost_batch(self.model, g[0], g[1], g[2], self.steps_per_row, p)
+            return cost_batch(
+                self.model, g[0], g[1], g[2], self.steps_per_row, p, self.newton_tol_m
+            )
 
         parts = (
             list(self._pool.map(one, self.groups)) if self._pool else [one(g) for g in self.groups]

@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Any
 
 from server.intent import MConfig
+from server.mtu import equations as eq
 from server.protocol import FEATURE_PERIOD_MS, check_training_step_ms
 
 from ._errors import TrainingSettingsError
@@ -82,8 +83,12 @@ def step_record(base: MConfig, step_ms: float) -> dict[str, Any]:
             "gamma_dt_s": a.gamma_dt_s,
             "delay_steps": a.delay_steps,
         },
-        "note": "the cost was evaluated at training_dt_s; the stored config (and every "
-        "evaluation in this file unless marked at_training_step) runs at model_dt_s",
+        "newton_tol_m": eq.BE_TOL_TRAIN_M,
+        "stored_newton_tol_m": eq.BE_TOL_M,
+        "note": "the annealing's cost was evaluated at training_dt_s with the MTUs' Newton "
+        "stopping at updates below newton_tol_m (every stored evaluation: "
+        "stored_newton_tol_m); the stored config (and every evaluation in this file unless "
+        "marked at_training_step) runs at model_dt_s",
     }
 
 

@@ -16,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 
 from server.intent import MConfig, build_m_model
 from server.modelfile import FORMAT_VERSION, channel_map, versions
+from server.mtu import equations as eq
 from server.protocol import LIVE_STEP_MS, MtuBounds, MtuStart, check_training_step_ms
 
 from ._anneal import TUNED, AnnealSettings
@@ -140,7 +141,10 @@ def train_m(
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
     train_rows, val_rows = m_rows(dataset, "train"), m_rows(dataset, "validation")
-    with MObjective(train_model, train_rows, space, threads=threads, **kw) as obj:  # type: ignore[arg-type]
+    # The annealing's own cost stops Newton at BE_TOL_TRAIN_M (server.mtu._implicit: about
+    # a quarter less CPU at the 8 ms step); every evaluation stored below uses BE_TOL_M.
+    tol = eq.BE_TOL_TRAIN_M
+    with MObjective(train_model, train_rows, space, threads=threads, newton_tol_m=tol, **kw) as obj:  # type: ignore[arg-type]
         out = anneal_chains(
             obj, space.n, s.anneal, s.restarts, x0=x_start, progress=progress, clock=clock
         )
@@ -148,7 +152,8 @@ def train_m(
             from ._errors import TrainingCancelled
 
             raise TrainingCancelled("training of M cancelled")
-        best_step = obj.parts(out.x)
+    with MObjective(train_model, train_rows, space, threads=s.threads, **kw) as ts:  # type: ignore[arg-type]
+        best_step = ts.parts(out.x)
     config = space.config(out.x, s.base)
     # Every figure stored without "at_training_step" is the model's own 1 ms step,
     # the one the live controller runs: the constraints, the force field's reference
@@ -166,7 +171,7 @@ def train_m(
             }
     else:
         best = best_step
-        report = _constraints_report(best, obj)
+        report = _constraints_report(best, ts)
     with MObjective(model, val_rows, space, threads=s.threads, **kw) as v:  # type: ignore[arg-type]
         val = v.parts(out.x)
     doc: dict[str, Any] = {
