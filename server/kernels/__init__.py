@@ -24,6 +24,7 @@ from ._layout import (
     N_OUT,
     N_STATE,
 )
+from ._rest import rest_l_ce
 
 __all__ = [
     "C_D_VIOL",
@@ -42,6 +43,7 @@ __all__ = [
     "N_STATE",
     "MController",
     "cost_batch",
+    "rest_l_ce",
     "simulate_batch",
     "steps_per_feature_row",
 ]

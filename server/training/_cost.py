@@ -44,10 +44,10 @@ from server.kernels import (
     C_SSE_QR,
     N_COST,
     cost_batch,
+    rest_l_ce,
     steps_per_feature_row,
 )
 from server.mtu import equations as eq
-from server.mtu import mtu_kinematics
 from server.protocol import MtuConstraints
 
 from ._dataset import TrialRows
@@ -137,10 +137,10 @@ def width_excess(p: np.ndarray, model: MModel) -> tuple[float, float]:
     """(W_des + W_asc - l_ce_init) / l_ce_init per MTU (<= 0: satisfied); inf if no rest
     equilibrium exists."""
     out = []
-    a = model.config.activation.a_min
+    # compiled: the same equilibrium_l_ce as in Python, bit for bit, ~100x cheaper
+    rest = rest_l_ce(0.0, float(model.config.activation.a_min), p, model.geom)
     for i in range(2):
-        l_mtu, _, _ = mtu_kinematics(0.0, model.geom[i, 0], model.geom[i, 1], model.geom[i, 2])
-        l_ce, ok = eq.equilibrium_l_ce(l_mtu, a, p[i])
+        l_ce, ok = float(rest[0, i]), rest[1, i] != 0.0
         w = p[i, 1] * (p[i, 2] + p[i, 3])
         out.append(float((w - l_ce) / l_ce) if ok and l_ce > 0 else math.inf)
     return out[0], out[1]
