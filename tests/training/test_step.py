@@ -15,6 +15,7 @@ from server.intent import MConfig, build_m_model
 from server.kernels import MController, cost_batch, simulate_batch
 from server.kernels import _layout as lay
 from server.mtu import ActivationConfig
+from server.mtu import equations as eq
 from server.participants import synthesize_dataset
 from server.protocol import load_protocol
 from server.training import (
@@ -156,8 +157,12 @@ def test_coarse_training_is_within_the_tolerance_at_1_ms(pair, paper) -> None:
     assert (rec["step_ms"], rec["steps_per_row"]) == (step, round(40 / step))
     assert rec["model_dt_s"] == 0.001 and rec["training_dt_s"] == step / 1000
     assert coarse["config"]["dt_s"] == 0.001  # the stored model runs at 1 ms
+    assert (rec["newton_tol_m"], rec["stored_newton_tol_m"]) == (eq.BE_TOL_TRAIN_M, eq.BE_TOL_M)
     at = coarse["evaluation"]["at_training_step"]
-    assert at["step_ms"] == step and at["train"]["cost"] == coarse["history"]["best_cost"]
+    # the annealer's best cost used the training's Newton tolerance, the stored one the
+    # framework's (server.mtu._implicit: l_CE within 6e-8 m, costs ~1e-7 relative)
+    assert at["step_ms"] == step
+    assert at["train"]["cost"] == pytest.approx(coarse["history"]["best_cost"], rel=1e-6)
     assert "at_training_step" not in fine["evaluation"]
     assert fine["optimiser"]["training_step"]["steps_per_row"] == 40
 

@@ -56,7 +56,11 @@ def test_m_document(m_doc, ds, tmp_path: Path) -> None:
     assert m_doc["dataset"]["split"]["train_trials"] == [ds.trials[i].index for i in ds.split.train]
     assert m_doc["bounds"]["deviations"] and len(m_doc["bounds"]["searched"]) == 36
     assert m_doc["history"]["best_cost"] == min(m_doc["history"]["costs"])
-    assert m_doc["evaluation"]["train"]["cost"] == pytest.approx(m_doc["history"]["best_cost"])
+    # The history is the annealer's cost (Newton at BE_TOL_TRAIN_M), the stored figure the
+    # framework's (BE_TOL_M): l_CE within 6e-8 m per step (server.mtu._implicit), which
+    # the closed loop of a poor untrained model amplifies to ~1e-5 relative here.
+    stored, best = m_doc["evaluation"]["train"]["cost"], m_doc["history"]["best_cost"]
+    assert stored == pytest.approx(best, rel=1e-4)
     for key in ("rmse_q_f_rad", "rmse_q_r_rad"):
         assert m_doc["evaluation"]["validation"][key] > 0
     assert set(m_doc["versions"]) >= {"numpy", "scipy", "numba", "scikit_learn"}
