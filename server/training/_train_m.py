@@ -141,8 +141,9 @@ def train_m(
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
     train_rows, val_rows = m_rows(dataset, "train"), m_rows(dataset, "validation")
-    # The annealing's own cost stops Newton at BE_TOL_TRAIN_M (server.mtu._implicit: about
-    # a quarter less CPU at the 8 ms step); every evaluation stored below uses BE_TOL_M.
+    # The annealing's own cost stops Newton at BE_TOL_TRAIN_M (server.mtu._implicit: ~30 %
+    # fewer velocity evaluations at the 8 ms step, ~14 % less CPU per training; not exact);
+    # every evaluation stored below uses BE_TOL_M.
     tol = eq.BE_TOL_TRAIN_M
     with MObjective(train_model, train_rows, space, threads=threads, newton_tol_m=tol, **kw) as obj:  # type: ignore[arg-type]
         out = anneal_chains(
