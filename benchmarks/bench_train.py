@@ -13,9 +13,10 @@ training step ``step_ms``); the options override them. ``--step-ms`` runs that s
 AND the protocol's default step in the same run, the default first, and prints them
 side by side.
 
-Printed per step: the kernel's cost per evaluation at that step (1 and N threads,
-CPU ns per simulated trial-ms: a 40 ms feature row is 40 ms of trial whatever the
-step), then the whole training with its wall and CPU time, evaluations per second,
+Printed per step: the kernel's cost per evaluation at that step (1 and N threads, and
+N threads at the annealing's looser Newton tolerance ``BE_TOL_TRAIN_M``; CPU ns per
+simulated trial-ms: a 40 ms feature row is 40 ms of trial whatever the step), then
+the whole training with its wall and CPU time, evaluations per second,
 the validation RMSE of q_f at the model's 1 ms (what the live loop runs) and at the
 training step. Once: the ratio against the readable framework
 (``server.intent.simulate``) on a slice of ``--readable-rows`` feature rows of the
@@ -67,14 +68,17 @@ def _settings(args: argparse.Namespace) -> Any:
 
 def _kernel_cost(settings: Any, space: Any, rows: Any, threads: int, step_ms: float) -> None:
     from server.intent import build_m_model
+    from server.mtu import equations as eq
     from server.training import MObjective, start_coordinates, training_config
 
     model = build_m_model(training_config(settings.base, step_ms))
     x = start_coordinates(settings.start, space, settings.base) if settings.start else None
     x = space.from_p(model.p) if x is None else x
     trial_ms = rows.q_rad.shape[0] * 40.0
-    for th in sorted({1, threads}):
-        with MObjective(model, rows, space, threads=th) as f:
+    runs = [(th, eq.BE_TOL_M, "") for th in sorted({1, threads})]
+    runs.append((threads, eq.BE_TOL_TRAIN_M, " (the annealing's Newton tolerance)"))
+    for th, tol, what in runs:
+        with MObjective(model, rows, space, threads=th, newton_tol_m=tol) as f:
             f(x)  # compile or load the cache
             t1, c1 = time.perf_counter(), time.process_time()
             for _ in range(5):
@@ -83,7 +87,7 @@ def _kernel_cost(settings: Any, space: Any, rows: Any, threads: int, step_ms: fl
             cpu = (time.process_time() - c1) / 5
             steps = rows.q_rad.shape[0] * f.steps_per_row
         print(
-            f"  cost at the start point, step {step_ms:g} ms, {th} thread(s): "
+            f"  cost at the start point, step {step_ms:g} ms, {th} thread(s){what}: "
             f"{w_eval * 1e3:7.1f} ms/evaluation wall, {cpu * 1e3:7.1f} ms CPU; "
             f"{cpu / trial_ms * 1e9:5.0f} ns CPU per simulated trial-ms "
             f"({cpu / steps * 1e9:4.0f} per {step_ms:g} ms step)"
