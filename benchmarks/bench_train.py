@@ -3,6 +3,7 @@ protocol's settings.
 
     impedance-lab bench train [--dataset DIR] [--protocol protocols/paper.toml]
                               [--evaluations N] [--step-ms MS] [--seed S] [--threads 2]
+                              [--newton-tol-m M]
                               [--preset default|paper] [--start FILE|default|random]
                               [--readable-rows 50] [--out M.json]
 
@@ -57,12 +58,14 @@ def _settings(args: argparse.Namespace) -> Any:
     anneal = ms.anneal if args.preset is None else preset(args.preset)
     upd: dict[str, Any] = {"max_evaluations": args.evaluations or ms.anneal.max_evaluations}
     upd["seed"] = ms.anneal.seed if args.seed is None else args.seed
+    tol = ms.newton_tol_m if args.newton_tol_m is None else args.newton_tol_m
     start = ms.start
     if args.start is not None:
         upd["start"], start = start_option(args.start)
     settings = ms.model_copy(
         update={"anneal": anneal.model_copy(update=upd), "start": start, "restarts": args.restarts}
     )
+    settings = type(settings).model_validate({**settings.model_dump(), "newton_tol_m": tol})
     return proto, settings
 
 
@@ -175,6 +178,11 @@ def main(argv: list[str]) -> int:
         help="an alternative training step [ms]; the protocol's step runs beside it",
     )
     ap.add_argument("--seed", type=int, help="annealing seed (default: the protocol's)")
+    ap.add_argument(
+        "--newton-tol-m",
+        type=float,
+        help="the annealing cost's Newton tolerance [m] (default BE_TOL_TRAIN_M; 2e-9: exact)",
+    )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--restarts", type=int, default=1)
     ap.add_argument("--preset", help="annealing preset (default: the protocol's schedule)")
@@ -198,7 +206,8 @@ def main(argv: list[str]) -> int:
     steps = [default_step] + ([args.step_ms] if args.step_ms not in (None, default_step) else [])
     print(
         f"protocol {args.protocol}: {settings.anneal.max_evaluations} evaluations, seed "
-        f"{settings.anneal.seed}, training step {default_step:g} ms (default)"
+        f"{settings.anneal.seed}, Newton tolerance of the annealing {settings.newton_tol_m:g} m, "
+        f"training step {default_step:g} ms (default)"
         + (f" and {args.step_ms:g} ms (--step-ms)" if len(steps) > 1 else "")
         + f"; start: {'the start file' if settings.start else settings.anneal.start}"
     )

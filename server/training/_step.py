@@ -67,8 +67,11 @@ def training_config(base: MConfig, step_ms: float) -> MConfig:
     return base.model_copy(update={"dt_s": dt_s, "activation": activation})
 
 
-def step_record(base: MConfig, step_ms: float) -> dict[str, Any]:
-    """What the model file records about the training step (JSON-ready)."""
+def step_record(
+    base: MConfig, step_ms: float, newton_tol_m: float = eq.BE_TOL_TRAIN_M
+) -> dict[str, Any]:
+    """What the model file records about the training step and the annealing's Newton
+    tolerance [m] (JSON-ready)."""
     cfg = training_config(base, step_ms)
     a = cfg.activation
     return {
@@ -83,7 +86,7 @@ def step_record(base: MConfig, step_ms: float) -> dict[str, Any]:
             "gamma_dt_s": a.gamma_dt_s,
             "delay_steps": a.delay_steps,
         },
-        "newton_tol_m": eq.BE_TOL_TRAIN_M,
+        "newton_tol_m": float(newton_tol_m),
         "stored_newton_tol_m": eq.BE_TOL_M,
         "note": "the annealing's cost was evaluated at training_dt_s with the MTUs' Newton "
         "stopping at updates below newton_tol_m (every stored evaluation: "

@@ -47,6 +47,9 @@ class MSettings(BaseModel):
     model's defaults, or a random point with ``anneal.start = "random"``.
     ``step_ms``: the integration step of the cost evaluations [ms] (``_step``; 1: the
     model's own step, the paper's); the trained model runs at ``base.dt_s``.
+    ``newton_tol_m``: where the annealing's cost stops the MTUs' Newton [m]
+    (``server.mtu._implicit.BE_TOL_TRAIN_M``; ``BE_TOL_M`` gives the framework's own
+    step, the trainings before 2026-12-24 bit for bit); stored evaluations use BE_TOL_M.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -59,6 +62,7 @@ class MSettings(BaseModel):
     base: MConfig = MConfig()
     start: MtuStart | None = None
     step_ms: float = LIVE_STEP_MS
+    newton_tol_m: Annotated[float, Field(ge=eq.BE_TOL_M, le=1e-5)] = eq.BE_TOL_TRAIN_M
 
     @field_validator("step_ms")
     @classmethod
@@ -141,10 +145,10 @@ def train_m(
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
     train_rows, val_rows = m_rows(dataset, "train"), m_rows(dataset, "validation")
-    # The annealing's own cost stops Newton at BE_TOL_TRAIN_M (server.mtu._implicit: ~30 %
-    # fewer velocity evaluations at the 8 ms step, ~14 % less CPU per training; not exact);
-    # every evaluation stored below uses BE_TOL_M.
-    tol = eq.BE_TOL_TRAIN_M
+    # The annealing's own cost stops Newton at s.newton_tol_m (default BE_TOL_TRAIN_M,
+    # server.mtu._implicit: ~30 % fewer velocity evaluations at the 8 ms step, ~14 % less
+    # CPU per training; not exact); every evaluation stored below uses BE_TOL_M.
+    tol = s.newton_tol_m
     with MObjective(train_model, train_rows, space, threads=threads, newton_tol_m=tol, **kw) as obj:  # type: ignore[arg-type]
         out = anneal_chains(
             obj, space.n, s.anneal, s.restarts, x0=x_start, progress=progress, clock=clock
@@ -203,7 +207,7 @@ def train_m(
                 "releases the GIL), summed in a fixed order"
             ),
             "start": _start_record(s),
-            "training_step": step_record(s.base, s.step_ms),
+            "training_step": step_record(s.base, s.step_ms, s.newton_tol_m),
         },
         "history": {  # the annealer's costs: at the training step
             "best_cost": out.cost,

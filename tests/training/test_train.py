@@ -11,6 +11,7 @@ import pytest
 
 from server.intent import BController, MlpWeights, simulate
 from server.intent._io import load_m_config
+from server.mtu import equations as eq
 from server.protocol import load_bounds
 from server.training import (
     BSettings,
@@ -81,6 +82,19 @@ def test_m_same_seed_same_bytes_except_wall_time(m_doc, ds) -> None:
     assert WALL.search(a) and WALL.sub("", a) == WALL.sub("", b)
     other = train_m(ds, load_bounds(BOUNDS), _m_settings(seed=1))
     assert other["history"]["costs"] != m_doc["history"]["costs"]
+
+
+def test_m_newton_tolerance_setting(m_doc, ds) -> None:
+    # default: the annealing's looser tolerance, recorded; BE_TOL_M: the framework's own
+    # step, so the annealer's best cost is the stored one bit for bit (the old behaviour)
+    assert MSettings().newton_tol_m == eq.BE_TOL_TRAIN_M
+    assert m_doc["optimiser"]["training_step"]["newton_tol_m"] == eq.BE_TOL_TRAIN_M
+    s = _m_settings().model_copy(update={"newton_tol_m": eq.BE_TOL_M})
+    doc = train_m(ds, load_bounds(BOUNDS), s)
+    assert doc["optimiser"]["training_step"]["newton_tol_m"] == eq.BE_TOL_M
+    assert doc["evaluation"]["train"]["cost"] == doc["history"]["best_cost"]
+    with pytest.raises(ValueError, match="newton_tol_m"):
+        MSettings(newton_tol_m=1e-3)
 
 
 def test_m_q_r_ablation_records_its_signal(ds) -> None:
