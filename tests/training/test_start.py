@@ -79,7 +79,9 @@ def test_training_starts_at_the_start_point_and_records_it(tiny_dataset: Path, s
     s = MSettings(anneal=TUNED.model_copy(update={"max_evaluations": 12}), start=start)
     doc = train_m(ds, load_bounds(BOUNDS), s)
     x0 = space.from_p(build_m_model(MConfig()).p)
-    with MObjective(build_m_model(MConfig()), m_rows(ds, "train"), space, x_ref=x0) as obj:
+    # the history is the annealer's cost: at the settings' Newton tolerance
+    kw = {"x_ref": x0, "newton_tol_m": s.newton_tol_m}
+    with MObjective(build_m_model(MConfig()), m_rows(ds, "train"), space, **kw) as obj:
         at_start = obj(start_coordinates(start, space, MConfig()))
         at_default = obj(x0)
     assert at_start != at_default
