@@ -3,6 +3,7 @@ protocol's settings.
 
     impedance-lab bench train [--dataset DIR] [--protocol protocols/paper.toml]
                               [--evaluations N] [--step-ms MS] [--seed S] [--threads 2]
+                              [--newton-tol-m M]
                               [--preset default|paper] [--start FILE|default|random]
                               [--readable-rows 50] [--out M.json]
 
@@ -13,9 +14,10 @@ training step ``step_ms``); the options override them. ``--step-ms`` runs that s
 AND the protocol's default step in the same run, the default first, and prints them
 side by side.
 
-Printed per step: the kernel's cost per evaluation at that step (1 and N threads,
-CPU ns per simulated trial-ms: a 40 ms feature row is 40 ms of trial whatever the
-step), then the whole training with its wall and CPU time, evaluations per second,
+Printed per step: the kernel's cost per evaluation at that step (1 and N threads, and
+N threads at the annealing's looser Newton tolerance ``BE_TOL_TRAIN_M``; CPU ns per
+simulated trial-ms: a 40 ms feature row is 40 ms of trial whatever the step), then
+the whole training with its wall and CPU time, evaluations per second,
 the validation RMSE of q_f at the model's 1 ms (what the live loop runs) and at the
 training step. Once: the ratio against the readable framework
 (``server.intent.simulate``) on a slice of ``--readable-rows`` feature rows of the
@@ -56,25 +58,30 @@ def _settings(args: argparse.Namespace) -> Any:
     anneal = ms.anneal if args.preset is None else preset(args.preset)
     upd: dict[str, Any] = {"max_evaluations": args.evaluations or ms.anneal.max_evaluations}
     upd["seed"] = ms.anneal.seed if args.seed is None else args.seed
+    tol = ms.newton_tol_m if args.newton_tol_m is None else args.newton_tol_m
     start = ms.start
     if args.start is not None:
         upd["start"], start = start_option(args.start)
     settings = ms.model_copy(
         update={"anneal": anneal.model_copy(update=upd), "start": start, "restarts": args.restarts}
     )
+    settings = type(settings).model_validate({**settings.model_dump(), "newton_tol_m": tol})
     return proto, settings
 
 
 def _kernel_cost(settings: Any, space: Any, rows: Any, threads: int, step_ms: float) -> None:
     from server.intent import build_m_model
+    from server.mtu import equations as eq
     from server.training import MObjective, start_coordinates, training_config
 
     model = build_m_model(training_config(settings.base, step_ms))
     x = start_coordinates(settings.start, space, settings.base) if settings.start else None
     x = space.from_p(model.p) if x is None else x
     trial_ms = rows.q_rad.shape[0] * 40.0
-    for th in sorted({1, threads}):
-        with MObjective(model, rows, space, threads=th) as f:
+    runs = [(th, eq.BE_TOL_M, "") for th in sorted({1, threads})]
+    runs.append((threads, eq.BE_TOL_TRAIN_M, " (the annealing's Newton tolerance)"))
+    for th, tol, what in runs:
+        with MObjective(model, rows, space, threads=th, newton_tol_m=tol) as f:
             f(x)  # compile or load the cache
             t1, c1 = time.perf_counter(), time.process_time()
             for _ in range(5):
@@ -83,7 +90,7 @@ def _kernel_cost(settings: Any, space: Any, rows: Any, threads: int, step_ms: fl
             cpu = (time.process_time() - c1) / 5
             steps = rows.q_rad.shape[0] * f.steps_per_row
         print(
-            f"  cost at the start point, step {step_ms:g} ms, {th} thread(s): "
+            f"  cost at the start point, step {step_ms:g} ms, {th} thread(s){what}: "
             f"{w_eval * 1e3:7.1f} ms/evaluation wall, {cpu * 1e3:7.1f} ms CPU; "
             f"{cpu / trial_ms * 1e9:5.0f} ns CPU per simulated trial-ms "
             f"({cpu / steps * 1e9:4.0f} per {step_ms:g} ms step)"
@@ -171,6 +178,11 @@ def main(argv: list[str]) -> int:
         help="an alternative training step [ms]; the protocol's step runs beside it",
     )
     ap.add_argument("--seed", type=int, help="annealing seed (default: the protocol's)")
+    ap.add_argument(
+        "--newton-tol-m",
+        type=float,
+        help="the annealing cost's Newton tolerance [m] (default BE_TOL_TRAIN_M; 2e-9: exact)",
+    )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--restarts", type=int, default=1)
     ap.add_argument("--preset", help="annealing preset (default: the protocol's schedule)")
@@ -194,7 +206,8 @@ def main(argv: list[str]) -> int:
     steps = [default_step] + ([args.step_ms] if args.step_ms not in (None, default_step) else [])
     print(
         f"protocol {args.protocol}: {settings.anneal.max_evaluations} evaluations, seed "
-        f"{settings.anneal.seed}, training step {default_step:g} ms (default)"
+        f"{settings.anneal.seed}, Newton tolerance of the annealing {settings.newton_tol_m:g} m, "
+        f"training step {default_step:g} ms (default)"
         + (f" and {args.step_ms:g} ms (--step-ms)" if len(steps) > 1 else "")
         + f"; start: {'the start file' if settings.start else settings.anneal.start}"
     )
