@@ -181,7 +181,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument(
         "--newton-tol-m",
         type=float,
-        help="the annealing cost's Newton tolerance [m] (default BE_TOL_TRAIN_M; 2e-9: exact)",
+        help="the annealing cost's Newton tolerance [m] (default the settings': 2e-9, exact;"
+        " 6.3e-7: BE_TOL_TRAIN_M, ~12 %% less CPU, not exact)",
     )
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--restarts", type=int, default=1)

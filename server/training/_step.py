@@ -67,9 +67,7 @@ def training_config(base: MConfig, step_ms: float) -> MConfig:
     return base.model_copy(update={"dt_s": dt_s, "activation": activation})
 
 
-def step_record(
-    base: MConfig, step_ms: float, newton_tol_m: float = eq.BE_TOL_TRAIN_M
-) -> dict[str, Any]:
+def step_record(base: MConfig, step_ms: float, newton_tol_m: float = eq.BE_TOL_M) -> dict[str, Any]:
     """What the model file records about the training step and the annealing's Newton
     tolerance [m] (JSON-ready)."""
     cfg = training_config(base, step_ms)

@@ -47,9 +47,11 @@ class MSettings(BaseModel):
     model's defaults, or a random point with ``anneal.start = "random"``.
     ``step_ms``: the integration step of the cost evaluations [ms] (``_step``; 1: the
     model's own step, the paper's); the trained model runs at ``base.dt_s``.
-    ``newton_tol_m``: where the annealing's cost stops the MTUs' Newton [m]
-    (``server.mtu._implicit.BE_TOL_TRAIN_M``; ``BE_TOL_M`` gives the framework's own
-    step, the trainings before 2026-12-24 bit for bit); stored evaluations use BE_TOL_M.
+    ``newton_tol_m``: where the annealing's cost stops the MTUs' Newton [m] (default
+    ``BE_TOL_M``: the framework's own step, every training bit for bit as before;
+    ``server.mtu._implicit.BE_TOL_TRAIN_M`` costs ~12 % less CPU at the 8 ms step but
+    raised the validation RMSE by 0.8 % on average over 10 seeds, benchmarks/RESULTS.md,
+    so it is opt-in); stored evaluations always use BE_TOL_M.
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -62,7 +64,7 @@ class MSettings(BaseModel):
     base: MConfig = MConfig()
     start: MtuStart | None = None
     step_ms: float = LIVE_STEP_MS
-    newton_tol_m: Annotated[float, Field(ge=eq.BE_TOL_M, le=1e-5)] = eq.BE_TOL_TRAIN_M
+    newton_tol_m: Annotated[float, Field(ge=eq.BE_TOL_M, le=1e-5)] = eq.BE_TOL_M
 
     @field_validator("step_ms")
     @classmethod
@@ -145,9 +147,9 @@ def train_m(
     # Parallel chains use one core each; a single chain splits each evaluation instead.
     threads = 1 if s.restarts > 1 else s.threads
     train_rows, val_rows = m_rows(dataset, "train"), m_rows(dataset, "validation")
-    # The annealing's own cost stops Newton at s.newton_tol_m (default BE_TOL_TRAIN_M,
-    # server.mtu._implicit: ~30 % fewer velocity evaluations at the 8 ms step, ~14 % less
-    # CPU per training; not exact); every evaluation stored below uses BE_TOL_M.
+    # The annealing's own cost stops Newton at s.newton_tol_m (default BE_TOL_M, exact;
+    # BE_TOL_TRAIN_M: ~30 % fewer velocity evaluations at the 8 ms step, ~12 % less CPU
+    # per training, not exact); every evaluation stored below uses BE_TOL_M.
     tol = s.newton_tol_m
     with MObjective(train_model, train_rows, space, threads=threads, newton_tol_m=tol, **kw) as obj:  # type: ignore[arg-type]
         out = anneal_chains(

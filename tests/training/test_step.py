@@ -157,7 +157,7 @@ def test_coarse_training_is_within_the_tolerance_at_1_ms(pair, paper) -> None:
     assert (rec["step_ms"], rec["steps_per_row"]) == (step, round(40 / step))
     assert rec["model_dt_s"] == 0.001 and rec["training_dt_s"] == step / 1000
     assert coarse["config"]["dt_s"] == 0.001  # the stored model runs at 1 ms
-    assert (rec["newton_tol_m"], rec["stored_newton_tol_m"]) == (eq.BE_TOL_TRAIN_M, eq.BE_TOL_M)
+    assert (rec["newton_tol_m"], rec["stored_newton_tol_m"]) == (eq.BE_TOL_M, eq.BE_TOL_M)
     at = coarse["evaluation"]["at_training_step"]
     # the annealer's best cost used the training's Newton tolerance, the stored one the
     # framework's (server.mtu._implicit: l_CE within 6e-8 m, costs ~1e-7 relative)

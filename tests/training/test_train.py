@@ -57,11 +57,9 @@ def test_m_document(m_doc, ds, tmp_path: Path) -> None:
     assert m_doc["dataset"]["split"]["train_trials"] == [ds.trials[i].index for i in ds.split.train]
     assert m_doc["bounds"]["deviations"] and len(m_doc["bounds"]["searched"]) == 36
     assert m_doc["history"]["best_cost"] == min(m_doc["history"]["costs"])
-    # The history is the annealer's cost (Newton at BE_TOL_TRAIN_M), the stored figure the
-    # framework's (BE_TOL_M): l_CE within 6e-8 m per step (server.mtu._implicit), which
-    # the closed loop of a poor untrained model amplifies to ~1e-5 relative here.
-    stored, best = m_doc["evaluation"]["train"]["cost"], m_doc["history"]["best_cost"]
-    assert stored == pytest.approx(best, rel=1e-4)
+    # The history is the annealer's cost, the stored figure the framework's: both at
+    # BE_TOL_M by default, so equal (test_m_newton_tolerance_setting: the looser one).
+    assert m_doc["evaluation"]["train"]["cost"] == m_doc["history"]["best_cost"]
     for key in ("rmse_q_f_rad", "rmse_q_r_rad"):
         assert m_doc["evaluation"]["validation"][key] > 0
     assert set(m_doc["versions"]) >= {"numpy", "scipy", "numba", "scikit_learn"}
@@ -85,14 +83,17 @@ def test_m_same_seed_same_bytes_except_wall_time(m_doc, ds) -> None:
 
 
 def test_m_newton_tolerance_setting(m_doc, ds) -> None:
-    # default: the annealing's looser tolerance, recorded; BE_TOL_M: the framework's own
-    # step, so the annealer's best cost is the stored one bit for bit (the old behaviour)
-    assert MSettings().newton_tol_m == eq.BE_TOL_TRAIN_M
-    assert m_doc["optimiser"]["training_step"]["newton_tol_m"] == eq.BE_TOL_TRAIN_M
-    s = _m_settings().model_copy(update={"newton_tol_m": eq.BE_TOL_M})
+    # default: the framework's own step (exact), so the annealer's best cost is the
+    # stored one bit for bit; BE_TOL_TRAIN_M (opt-in): looser, recorded, close to it
+    assert MSettings().newton_tol_m == eq.BE_TOL_M
+    assert m_doc["optimiser"]["training_step"]["newton_tol_m"] == eq.BE_TOL_M
+    assert m_doc["evaluation"]["train"]["cost"] == m_doc["history"]["best_cost"]
+    s = _m_settings().model_copy(update={"newton_tol_m": eq.BE_TOL_TRAIN_M})
     doc = train_m(ds, load_bounds(BOUNDS), s)
-    assert doc["optimiser"]["training_step"]["newton_tol_m"] == eq.BE_TOL_M
-    assert doc["evaluation"]["train"]["cost"] == doc["history"]["best_cost"]
+    assert doc["optimiser"]["training_step"]["newton_tol_m"] == eq.BE_TOL_TRAIN_M
+    # a poor untrained model: 5.6e-6 relative measured, hence 1e-4
+    best = doc["history"]["best_cost"]
+    assert doc["evaluation"]["train"]["cost"] == pytest.approx(best, rel=1e-4)
     with pytest.raises(ValueError, match="newton_tol_m"):
         MSettings(newton_tol_m=1e-3)
 
