@@ -134,9 +134,23 @@ class DemoConfig(BaseModel):
         d["base_protocol"] = Path(d["base_protocol"]).name
         if not d["overrides"]:
             del d["overrides"]  # as a demo written before overrides existed
-        if d["field_percent"] is None:
-            del d["field_percent"]  # the base protocol's field, as before the setting
+        if d["field_percent"] is None or d["field_percent"] == self._base_field_percent():
+            # The base protocol's field, as a demo written before the setting: such a demo
+            # continues with --paper-settings or with --field-percent at the base's value.
+            del d["field_percent"]
         return d
+
+    def _base_field_percent(self) -> float | None:
+        """The base protocol's force field [%] if every force-field block has the same
+        one (paper.toml: 80), else None."""
+        from server.protocol import load_protocol
+
+        try:
+            base = load_protocol(self.base_protocol)
+        except (OSError, ValueError):
+            return None  # refused with its own error where the protocol is built
+        fields = {b.force_field.magnitude_percent for b in base.blocks if b.force_field}
+        return fields.pop() if len(fields) == 1 else None
 
 
 @dataclass(frozen=True, slots=True)

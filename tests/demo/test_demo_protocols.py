@@ -216,6 +216,11 @@ def test_identity_without_field_percent_is_the_base_protocols_field(tmp_path: Pa
     # (no key) must still match a config that asks for the base protocol's field.
     assert "field_percent" not in DemoConfig(out=tmp_path, field_percent=None).identity()
     assert DemoConfig(out=tmp_path).identity()["field_percent"] == DEFAULT_FIELD_PERCENT
+    # ... and so must the base protocol's value given as a number (paper.toml: 80 %),
+    # which is how the CLI continues such a demo at another scale.
+    at_80 = DemoConfig(out=tmp_path, field_percent=80.0).identity()
+    assert at_80 == DemoConfig(out=tmp_path, field_percent=None).identity()
+    assert DemoConfig(out=tmp_path, field_percent=79.0).identity()["field_percent"] == 79.0
 
 
 @pytest.mark.parametrize("value", ["-1", "nan", "inf"])
