@@ -36,7 +36,7 @@ from server.participants import synthesize_dataset
 from server.protocol import Protocol, load_protocol
 from server.runtime import Role
 from server.storage import DataRoot, SessionStore
-from server.training import SessionTrainer, load_dataset, training_settings
+from server.training import SessionTrainer, TrainingDataset, load_dataset, training_settings
 
 from ._config import DemoConfig, ParticipantSpec
 from ._engine import DemoRunError, HeadlessEngine
@@ -124,6 +124,20 @@ def _dataset(spec: ParticipantSpec, protocol: Protocol, folder: Path, report: Re
     return folder
 
 
+def _training_data(
+    spec: ParticipantSpec, protocol: Protocol, paths: DemoPaths, report: Report
+) -> TrainingDataset:
+    """The participant's synthesised training data, split as its protocol says."""
+    folder = _dataset(spec, protocol, paths.datasets / spec.code, report)
+    t = protocol.training
+    return load_dataset(folder, train_fraction=t.train_fraction, split_seed=t.split_seed)
+
+
+def _sessions(root: DataRoot, spec: ParticipantSpec) -> list[str]:
+    """The ids of ``spec``'s sessions under ``root``, in the data root's order."""
+    return root.sessions_of(spec.code) if spec.code in root.participants() else []
+
+
 def _finished_session(root: DataRoot, sid: str, protocol: Protocol) -> SessionStore | None:
     """The session if every study block is completed and both models are stored (read
     only: a finished session is not reopened, so nothing is appended to it)."""
@@ -198,15 +212,10 @@ def train_participant(
     paths = DemoPaths(cfg.out)
     protocol = participant_protocol(spec, paths)
     root = DataRoot(cfg.out)
-    existing = root.sessions_of(spec.code) if spec.code in root.participants() else []
+    existing = _sessions(root, spec)
     if existing and _finished_session(root, existing[-1], protocol) is not None:
         return {}
-    ds_folder = _dataset(spec, protocol, paths.datasets / spec.code, report)
-    dataset = load_dataset(
-        ds_folder,
-        train_fraction=protocol.training.train_fraction,
-        split_seed=protocol.training.split_seed,
-    )
+    dataset = _training_data(spec, protocol, paths, report)
     _, reusing = _trainer(spec, cfg, protocol, report, threads)
     assert reusing is not None
     for method in ("M", "B"):
@@ -230,7 +239,7 @@ def run_participant(
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     root = DataRoot(cfg.out)
-    existing = root.sessions_of(spec.code) if spec.code in root.participants() else []
+    existing = _sessions(root, spec)
     finished = _finished_session(root, existing[-1], protocol) if existing else None
     if finished is not None:
         n, ok = _finished_trials(finished)
@@ -248,12 +257,7 @@ def run_participant(
                 "resumed": True, "finished": True})  # fmt: skip
         report({"kind": "participant_done", "code": spec.code, "outcome": out.__dict__})
         return out
-    ds_folder = _dataset(spec, protocol, paths.datasets / spec.code, report)
-    dataset = load_dataset(
-        ds_folder,
-        train_fraction=protocol.training.train_fraction,
-        split_seed=protocol.training.split_seed,
-    )
+    dataset = _training_data(spec, protocol, paths, report)
     timings["dataset"] = time.perf_counter() - t0
     trainer, reusing = _trainer(spec, cfg, protocol, report, threads)
     failures: list[str] = []
