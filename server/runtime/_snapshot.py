@@ -1,5 +1,6 @@
-"""The engine's snapshot for a (re)connecting client: a closed one while no session
-(or another one) is open, else the open session's full state."""
+"""The engine's views for clients: the snapshot for a (re)connecting client (a closed
+one while no session, or another one, is open, else the open session's full state) and
+the list of stored sessions."""
 
 from __future__ import annotations
 
@@ -9,12 +10,14 @@ import msgspec
 
 from server.runtime._allowed import SessionFacts, allowed_commands
 from server.runtime.payloads import EngineHealth, LoopInfo, Snapshot, StateFrame, session_info
+from server.runtime.ports import SessionSummary
 
 if TYPE_CHECKING:
     from server.runtime._faults import FaultLog
     from server.runtime._runner import SessionRunner
+    from server.storage import DataRoot
 
-__all__ = ["closed_snapshot", "open_snapshot"]
+__all__ = ["closed_snapshot", "open_snapshot", "session_summaries"]
 
 
 def closed_snapshot(
@@ -63,3 +66,18 @@ def open_snapshot(
             "clean_shutdown": rp.clean_shutdown,
         },
     )  # fmt: skip
+
+
+def session_summaries(root: DataRoot, runner: SessionRunner | None) -> list[SessionSummary]:
+    """Every session under ``root``, the open one (``runner``'s) marked with its phase."""
+    open_id = None if runner is None else runner.session.session_id
+    return [
+        SessionSummary(
+            session_id=info.session_id,
+            participant_code=info.participant_code,
+            created_utc=info.created_utc,
+            open=info.session_id == open_id,
+            phase=runner.phase if info.session_id == open_id and runner else None,
+        )
+        for info in root.list_sessions()
+    ]

@@ -44,7 +44,7 @@ from server.runtime._pump import PublishPump
 from server.runtime._report import Reporter
 from server.runtime._runner import RunnerDeps, SessionRunner
 from server.runtime._select import ScenePublisher, SourceContext, session_dataset
-from server.runtime._snapshot import closed_snapshot, open_snapshot
+from server.runtime._snapshot import closed_snapshot, open_snapshot, session_summaries
 from server.runtime._sources import SourceFactory, make_source
 from server.runtime._ticker import Ticker
 from server.runtime.commands import (
@@ -388,18 +388,7 @@ class Engine:
 
     def sessions(self) -> list[SessionSummary]:
         """Every session under the data root, the open one marked with its phase."""
-        runner = self.runner
-        open_id = None if runner is None else runner.session.session_id
-        return [
-            SessionSummary(
-                session_id=info.session_id,
-                participant_code=info.participant_code,
-                created_utc=info.created_utc,
-                open=info.session_id == open_id,
-                phase=runner.phase if info.session_id == open_id and runner else None,
-            )
-            for info in self.data_root.list_sessions()
-        ]
+        return session_summaries(self.data_root, self.runner)
 
     def stats(self) -> EngineStats:
         """Loop timing, publisher counters, fault counts (for the dashboard and benchmarks)."""
