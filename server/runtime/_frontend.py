@@ -184,15 +184,19 @@ class EmgFrontEnd:
         """
         if self._thread is None:  # inline: one read
             _, t, samples, rows, times, events = self._read_once(now_s)
-            for ev in events:
-                self._on_connection(ev)
+            self._deliver(t, samples, events)
             n = t.shape[0]
-            if n:
-                self._on_raw(t, samples)
         else:
             n, rows, times = self._drain()
         wd = self.watchdog.update(now_s, n)
         return FrontEndOutput(n, rows, times, self.arrival_s, self.last_sample_t_s, wd)
+
+    def _deliver(self, t: np.ndarray, samples: np.ndarray, events: list[Any]) -> None:
+        """A read's connection events and raw samples to their sinks (loop thread)."""
+        for ev in events:
+            self._on_connection(ev)
+        if t.shape[0]:
+            self._on_raw(t, samples)
 
     def _drain(self) -> tuple[int, np.ndarray, np.ndarray]:
         """The reads the reader thread queued: sinks called, rows joined."""
@@ -202,11 +206,8 @@ class EmgFrontEnd:
         n = 0
         rows_l, times_l = [], []
         for _, t, samples, rows, times, events in reads:
-            for ev in events:
-                self._on_connection(ev)
-            if t.shape[0]:
-                self._on_raw(t, samples)
-                n += t.shape[0]
+            self._deliver(t, samples, events)
+            n += t.shape[0]
             if rows.shape[0]:
                 rows_l.append(rows)
                 times_l.append(times)
