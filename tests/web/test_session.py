@@ -339,7 +339,20 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     dash.reload()
     dash.wait_for_selector("#conn.ok", timeout=T)
     rows = dash.locator("#trials tbody tr")
-    _poll(dash, lambda: rows.count() == 2, f"2 trial rows: {rows.all_inner_texts()}")
+    # A browser starved past the mouse control's timeout (0.5 s without a message: a busy
+    # CI host) loses the source mid-trial; the trial is then stored as an aborted attempt
+    # and run again, its own row. That, and only that, may add rows: each trial completes
+    # once, and every stored attempt has one row.
+    attempts = [t for t in _trials(svc, sid) if t.block_index == 0]
+    aborted = [t.measures.get("reason") for t in attempts if t.outcome == "aborted"]
+    assert set(aborted) <= {"source_lost"}, aborted
+    assert sorted(t.trial_index for t in attempts if t.outcome != "aborted") == [0, 1]
+    _poll(
+        dash,
+        lambda: rows.count() == len(attempts),
+        f"{len(attempts)} trial rows: {rows.all_inner_texts()}",
+    )
+    assert len(dash.locator("#trials tbody tr.aborted").all()) == len(aborted)
     assert "2 trials" in dash.inner_text("#trials-summary")
     assert dash.input_value("#block-index") == "1", "the block selector follows the protocol"
 

@@ -238,6 +238,10 @@ function ackTask() {
   if (awaiting === true ? now - L.ackedAt < 1000 : L.ackedTrial === n) return;
   L.ackedTrial = n;
   L.ackedAt = now;
+  // Mouse control speaks first, on the same socket: the trial then starts on a fresh
+  // message, not on the last one before the questionnaire (the server counts 0.5 s of
+  // silence as a lost source, and a page that has just loaded may not have sent yet).
+  vemg.sendNow();
   // The runtime's participant command task_shown (trial_index 0-based, as in the session
   // payload); a refusal (stale index) needs no action: the next session message retries.
   live.command({ type: "task_shown", trial_index: n }).then((r) => {

@@ -52,6 +52,12 @@ export class VirtualEmg {
     else if (this.wheelHold <= 0) this.cc = Math.max(0, this.cc - 0.07);
     if (this.wheelHold > 0) this.wheelHold -= 1;
     this.ccMeter.style.width = `${this.cc * 100}%`;
+    this.sendNow();
+  }
+
+  /** Send the present signals at once (when on), outside the 50 Hz beat. */
+  sendNow() {
+    if (!this.on) return;
     this.opts.send({ type: "virtual_emg", wrist: this.wrist, cocontraction: +this.cc.toFixed(3), seq: this.seq++ });
   }
 
