@@ -339,19 +339,26 @@ def test_whole_session_with_three_roles(chromium, site, artifacts) -> None:
     dash.reload()
     dash.wait_for_selector("#conn.ok", timeout=T)
     rows = dash.locator("#trials tbody tr")
+
     # A browser starved past the mouse control's timeout (0.5 s without a message: a busy
     # CI host) loses the source mid-trial; the trial is then stored as an aborted attempt
     # and run again, its own row. That, and only that, may add rows: each trial completes
     # once, and every stored attempt has one row.
-    attempts = [t for t in _trials(svc, sid) if t.block_index == 0]
-    aborted = [t.measures.get("reason") for t in attempts if t.outcome == "aborted"]
+    def block_1() -> list[Any]:
+        return [t for t in _trials(svc, sid) if t.block_index == 0]
+
+    def settled() -> bool:  # every attempt stored (the writer commits behind the events)
+        attempts = block_1()
+        done = sorted(t.trial_index for t in attempts if t.outcome != "aborted")
+        return done == [0, 1] and rows.count() == len(attempts)
+
+    try:
+        _poll(dash, settled, "one row per attempt, each trial completed once")
+    except AssertionError:
+        stored = [(t.trial_index, t.outcome) for t in block_1()]
+        raise AssertionError(f"rows {rows.all_inner_texts()}, attempts {stored}") from None
+    aborted = [t.measures.get("reason") for t in block_1() if t.outcome == "aborted"]
     assert set(aborted) <= {"source_lost"}, aborted
-    assert sorted(t.trial_index for t in attempts if t.outcome != "aborted") == [0, 1]
-    _poll(
-        dash,
-        lambda: rows.count() == len(attempts),
-        f"{len(attempts)} trial rows: {rows.all_inner_texts()}",
-    )
     assert len(dash.locator("#trials tbody tr.aborted").all()) == len(aborted)
     assert "2 trials" in dash.inner_text("#trials-summary")
     assert dash.input_value("#block-index") == "1", "the block selector follows the protocol"
