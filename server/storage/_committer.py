@@ -155,9 +155,8 @@ class Committer:
                 conn.execute("PRAGMA synchronous=FULL")
             conn.execute("BEGIN IMMEDIATE")
             for stream, t, v in self._chunks():
-                w.insert_chunk(conn, stream, t, v.T)
+                t_max = w.insert_chunk(conn, stream, t, v.T)
                 counts[stream] += t.shape[0]
-                t_max = float(t.max())
                 self._last_t = t_max if self._last_t is None else max(self._last_t, t_max)
             if (op := self._dropped_op()) is not None:
                 op(conn)

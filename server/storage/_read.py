@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sqlite3
 from collections.abc import Iterator, Sequence
 from typing import Any
@@ -10,26 +11,74 @@ import numpy as np
 
 from server.storage._errors import StorageSchemaError
 from server.storage._schema import StreamSchema
+from server.storage._tables import CHUNK_SPAN_SQL
 
 Columns = dict[str, np.ndarray]
 
 
+_CHUNK = "n_rows, t_blob, data_blob"
+# How much further back than the largest span an overlapping chunk may start, relative
+# to the times involved: far above float64 rounding (~1e-16) in ``t0 - span`` and in the
+# stored span, far below a sample period; a wider bound only reads an extra chunk.
+_SPAN_MARGIN = 1e-9
+
+
+def _overlapping_seqs(
+    conn: sqlite3.Connection, stream: str, t0: float | None, t1: float | None
+) -> list[int]:
+    """``seq`` of every chunk that may hold a sample in [t0, t1], ascending.
+
+    A chunk overlaps when ``t1_s >= t0`` and ``t0_s <= t1`` (its min and max time, so
+    this holds for unordered timestamps too). Both are one-sided, which no index
+    serves alone; but a chunk with ``t1_s >= t0`` starts at ``t0_s >= t0 - span``,
+    the stream's largest ``t1_s - t0_s``. So the query is a range on the ``t0_s``
+    index, ``[t0 - span, t1]``, with ``t1_s`` checked on those rows only (the ``+``
+    keeps SQLite from choosing the ``t1_s`` index instead). The span is a scalar
+    subquery of the same statement, so it sees the same snapshot as the range; with the
+    span index it is one lookup, without it (a session from before the index, opened
+    read-only) one pass over the chunk rows, not their blobs. A missing bound is
+    -inf / +inf; NaN bounds (NULL in SQL) select nothing, as before.
+    """
+    lo = -math.inf if t0 is None else float(t0)
+    hi = math.inf if t1 is None else float(t1)
+    return sorted(r[0] for r in conn.execute(overlap_sql(stream), (lo, hi)))
+
+
+def overlap_sql(stream: str) -> str:
+    """The selection of :func:`_overlapping_seqs`; parameters ``?1`` = t0, ``?2`` = t1 [s]."""
+    span = f"(SELECT MAX({CHUNK_SPAN_SQL}) FROM {stream})"
+    lower = f"?1 - {span} - (abs(?1) + {span}) * {_SPAN_MARGIN!r}"
+    return f"SELECT seq FROM {stream} WHERE t0_s BETWEEN {lower} AND ?2 AND +t1_s >= ?1"
+
+
+def _runs(seqs: list[int]) -> Iterator[tuple[int, int]]:
+    """Consecutive runs ``(first, last)`` of the ascending ``seqs``."""
+    i = 0
+    while i < len(seqs):
+        j = i
+        while j + 1 < len(seqs) and seqs[j + 1] == seqs[j] + 1:
+            j += 1
+        yield seqs[i], seqs[j]
+        i = j + 1
+
+
 def _select_chunks(
     conn: sqlite3.Connection, stream: str, t0: float | None, t1: float | None
-) -> sqlite3.Cursor:
-    # t0_s/t1_s are each chunk's min/max, so this finds every chunk that may hold
-    # a sample in [t0, t1] even if timestamps are not monotone.
-    where, args = [], []
-    if t0 is not None:
-        where.append("t1_s >= ?")
-        args.append(float(t0))
-    if t1 is not None:
-        where.append("t0_s <= ?")
-        args.append(float(t1))
-    sql = f"SELECT n_rows, t_blob, data_blob FROM {stream}"
-    if where:
-        sql += " WHERE " + " AND ".join(where)
-    return conn.execute(sql + " ORDER BY seq", args)
+) -> Iterator[tuple[int, bytes, bytes]]:
+    """``(n_rows, t_blob, data_blob)`` of the chunks that may overlap [t0, t1], in
+    commit (``seq``) order: all of them without bounds, else only the overlapping ones.
+
+    The selected chunks are fetched as runs of consecutive ``seq`` (one run for a stream
+    whose times never decrease), each a rowid range read in order: no sort of blobs, and
+    about one chunk in memory at a time. Chunks are never changed once committed, so
+    fetching them after the selection gives the same bytes.
+    """
+    if t0 is None and t1 is None:
+        yield from conn.execute(f"SELECT {_CHUNK} FROM {stream} ORDER BY seq")
+        return
+    sql = f"SELECT {_CHUNK} FROM {stream} WHERE seq BETWEEN ? AND ? ORDER BY seq"
+    for first, last in _runs(_overlapping_seqs(conn, stream, t0, t1)):
+        yield from conn.execute(sql, (first, last))
 
 
 def _column_index(schema: StreamSchema, columns: Sequence[str] | None) -> tuple[list[str], Any]:

@@ -73,23 +73,26 @@ _CHUNK_SQL: dict[str, str] = {}  # stream -> its chunk INSERT
 
 def insert_chunk(
     conn: sqlite3.Connection, stream: str, t_s: np.ndarray, values: np.ndarray
-) -> None:
+) -> float:
     """One chunk row: ``t_s`` (n,) and ``values`` (columns, n), both float64; the blob
     holds ``values`` column by column whatever its memory layout (a transposed view of
-    row-major rows is copied into that order by ``tobytes``)."""
+    row-major rows is copied into that order by ``tobytes``). Returns the chunk's
+    largest time ``t1_s`` [s], as stored."""
     sql = _CHUNK_SQL.get(stream)
     if sql is None:  # built once per stream, not per chunk
         sql = _CHUNK_SQL[stream] = insert_sql(stream, _CHUNK_COLUMNS)
+    t1_s = float(t_s.max())
     conn.execute(
         sql,
         (
             float(t_s.min()),
-            float(t_s.max()),
+            t1_s,
             int(t_s.shape[0]),
             t_s.astype("<f8", copy=False).tobytes(),
             values.astype("<f8", copy=False).tobytes(),
         ),
     )
+    return t1_s
 
 
 INSERT_EVENT = insert_sql(

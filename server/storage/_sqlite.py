@@ -73,6 +73,44 @@ def create_tables(conn: sqlite3.Connection, streams: Iterable[StreamSchema]) -> 
         )
 
 
+def missing_stream_indexes(conn: sqlite3.Connection, streams: Iterable[str]) -> list[str]:
+    """``CREATE INDEX`` statements for the chunk-table indexes ``streams`` lack (a session
+    stored by an earlier version has no span index); empty when all are there."""
+    have = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type = 'index'")}
+    out = []
+    for name in streams:
+        spec = stream_table(name)
+        for i, stmt in enumerate(spec.ddl()[1:]):
+            if f"{name}_ix{i}" not in have:
+                out.append(stmt)
+    return out
+
+
+def add_indexes(db_path: Path, statements: list[str]) -> bool:
+    """Run ``statements`` (``CREATE INDEX IF NOT EXISTS``) in one transaction; False if
+    the database cannot be written (read-only file or folder, locked past the timeout).
+
+    Only indexes are added: no stored row changes, and a failure leaves the file as it
+    was (the transaction rolls back).
+    """
+    try:
+        conn = connect(db_path)
+    except (sqlite3.Error, OSError):
+        return False
+    try:
+        conn.execute("BEGIN IMMEDIATE")
+        for stmt in statements:
+            conn.execute(stmt)
+        conn.execute("COMMIT")
+        return True
+    except (sqlite3.Error, OSError):
+        if conn.in_transaction:
+            conn.execute("ROLLBACK")
+        return False
+    finally:
+        conn.close()
+
+
 def integrity_check(conn: sqlite3.Connection) -> str:
     """``"ok"`` or SQLite's list of problems."""
     rows = conn.execute("PRAGMA integrity_check").fetchall()

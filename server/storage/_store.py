@@ -38,9 +38,11 @@ from server.storage._records import (
 )
 from server.storage._schema import StreamSchema, default_streams
 from server.storage._sqlite import (
+    add_indexes,
     connect,
     create_tables,
     integrity_check,
+    missing_stream_indexes,
     software_versions,
     utc_now,
 )
@@ -120,6 +122,7 @@ class SessionStore:
             meta = {k: loads(v) for k, v in conn.execute("SELECT key, value_json FROM meta")}
             sql = "SELECT name, columns_json, fs_hz, description, kind FROM streams ORDER BY rowid"
             streams = {r[0]: StreamSchema.from_row(*r) for r in conn.execute(sql)}
+            missing = missing_stream_indexes(conn, streams)
         except sqlite3.DatabaseError as exc:
             raise SessionNotFoundError(f"{db} is not a session database ({exc})") from None
         finally:
@@ -128,6 +131,10 @@ class SessionStore:
             raise StorageSchemaError(
                 f"{db}: schema_version {meta.get('schema_version')!r}, expected {SCHEMA_VERSION}"
             )
+        if missing:
+            # A session from before the span index: add it, so its range reads are index
+            # lookups too. If the file cannot be written, reads stay the same, only slower.
+            add_indexes(db, missing)
         return cls(folder, streams, meta)
 
     @property

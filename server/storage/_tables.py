@@ -202,6 +202,16 @@ STREAM_CHUNK_COLUMNS: tuple[TableColumn, ...] = (
 )
 
 
+# A chunk's time span [s]. Its index makes the stream's largest span one b-tree lookup
+# (SQLite answers MAX over an indexed expression from the index), which bounds how far
+# before a range's start an overlapping chunk can start (see _read._select_chunks).
+CHUNK_SPAN_SQL = "t1_s - t0_s"
+
+
 def stream_table(name: str) -> TableSpec:
-    """Chunk table of a stream: one row per committed chunk (~50 ms of samples)."""
-    return TableSpec(name, STREAM_CHUNK_COLUMNS, indexes=("t0_s", "t1_s"))
+    """Chunk table of a stream: one row per committed chunk (~50 ms of samples).
+
+    Sessions stored before the span index (``_ix2``) have only the first two; opening
+    them adds it (``SessionStore.open``), and reads are the same without it.
+    """
+    return TableSpec(name, STREAM_CHUNK_COLUMNS, indexes=("t0_s", "t1_s", CHUNK_SPAN_SQL))
