@@ -15,23 +15,36 @@ costs.
 Reports wall time vs session time, CPU time, the cost of one ``append_samples``
 call, database size and export time; the last line is the headline ratio.
 
+Per-trial reads (``--read-trials``, default 160; 0: skip): a session of that many
+4 s trials of the 1 kHz state, stored as chunks of ``--read-chunk-rows`` rows (64:
+~10 000 chunks for 160 trials, the count the analysis met), read back one trial
+window at a time with ``read_stream``, as the analysis and the report do. Timed
+three ways on the same file: the chunk selection this version uses, the same
+without the span index (a session stored by an earlier version and opened where it
+cannot be written), and the full scan the selection was before (kept here, in
+:func:`_scan_select`, as the reference). All three must give the same samples.
+
     impedance-lab bench storage [--minutes 120] [--batch-ms 10] [--realtime-s 3]
                                 [--export parquet|csv|bids|none]
+                                [--read-trials 160] [--read-chunk-rows 64] [--reads-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import shutil
+import sqlite3
 import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 import numpy as np
 
-from server.storage import Answer, BlockProgress, DataRoot, SessionStore, Trial
+from server.storage import Answer, BlockProgress, DataRoot, SessionStore, Trial, _read
 from server.storage.export import export_session
 
 EMG_HZ, FEAT_HZ, LOOP_HZ = 200, 25, 1000
@@ -47,6 +60,9 @@ def _parse(argv: list[str]) -> argparse.Namespace:
     p.add_argument("--export", choices=("parquet", "csv", "bids", "none"), default="parquet")
     p.add_argument("--dir", type=Path, default=None, help="work folder (default: a temp dir)")
     p.add_argument("--keep", action="store_true", help="keep the sessions after the run")
+    p.add_argument("--read-trials", type=int, default=160, help="per-trial reads (0: skip)")
+    p.add_argument("--read-chunk-rows", type=int, default=64, help="rows per stored chunk")
+    p.add_argument("--reads-only", action="store_true", help="only the per-trial reads")
     return p.parse_args(argv)
 
 
@@ -150,12 +166,101 @@ def _realtime(store: SessionStore, seconds: float) -> dict[str, float]:
     }  # fmt: skip
 
 
+TRIAL_S, READ_BATCH_S = 4.0, 8.0  # trial length; session time per append in the reads case
+
+
+def _scan_select(
+    conn: sqlite3.Connection, stream: str, t0: float | None, t1: float | None
+) -> sqlite3.Cursor:
+    """The chunk selection before the span index (reference): every chunk is looked at."""
+    where, args = [], []
+    if t0 is not None:
+        where.append("t1_s >= ?")
+        args.append(float(t0))
+    if t1 is not None:
+        where.append("t0_s <= ?")
+        args.append(float(t1))
+    sql = f"SELECT n_rows, t_blob, data_blob FROM {stream}"
+    if where:
+        sql += " WHERE " + " AND ".join(where)
+    return conn.execute(sql + " ORDER BY seq", args)
+
+
+def _reads_session(root: DataRoot, n_trials: int, chunk_rows: int) -> tuple[SessionStore, list]:
+    """A session of ``n_trials`` back-to-back 4 s trials of the state at 1 kHz, and the
+    trial windows ``(t0_s, t1_s)`` (the last sample of one trial is not in the next)."""
+    store = root.create_session("reads", "B01")
+    rng = np.random.default_rng(1)
+    names = store.streams["state"].names
+    n_rows = round(n_trials * TRIAL_S * LOOP_HZ)
+    per = int(READ_BATCH_S * LOOP_HZ)
+    with store.writer(max_chunk_rows=chunk_rows) as w:
+        for i in range(0, n_rows, per):
+            t = np.arange(i, min(i + per, n_rows)) / LOOP_HZ
+            w.append_rows([("state", t, rng.standard_normal((t.shape[0], len(names))))])
+    windows = [(k * TRIAL_S, (k + 1) * TRIAL_S - 0.5 / LOOP_HZ) for k in range(n_trials)]
+    return store, windows
+
+
+def _time_reads(store: SessionStore, windows: list) -> tuple[float, float, str]:
+    """(wall s, CPU s, sha256 of what was read) of one ``read_stream`` per window."""
+    h = hashlib.sha256()
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    for t0, t1 in windows:
+        t, cols = store.read_stream("state", t0, t1)
+        h.update(t.tobytes())
+        for v in cols.values():
+            h.update(v.tobytes())
+    return time.perf_counter() - wall0, time.process_time() - cpu0, h.hexdigest()
+
+
+def _reads(root: DataRoot, work: Path, n_trials: int, chunk_rows: int) -> None:
+    store, windows = _reads_session(root, n_trials, chunk_rows)
+    with sqlite3.connect(store.db_path) as conn:
+        n_chunks = conn.execute("SELECT COUNT(*) FROM state").fetchone()[0]
+    # The same file as an earlier version stored it (no span index), opened where it
+    # cannot be written (so the migration on open does not add the index back).
+    old_folder = work / "reads_old"
+    shutil.copytree(store.folder, old_folder)
+    with sqlite3.connect(old_folder / "session.sqlite") as conn:
+        for name in store.streams:
+            conn.execute(f"DROP INDEX {name}_ix2")
+    with mock.patch("server.storage._store.add_indexes", return_value=False):
+        old = SessionStore.open(old_folder)
+    cases = [("span index (now)", store, None), ("no span index (older file)", old, None),
+             ("full scan (before)", store, _scan_select)]  # fmt: skip
+    print(
+        f"per-trial reads       : {n_trials} trials of {TRIAL_S:.0f} s, state stream"
+        f" {n_chunks} chunks of {chunk_rows} rows, one read_stream per trial"
+    )
+    digests = set()
+    for label, st, select in cases:
+        with mock.patch.object(_read, "_select_chunks", select or _read._select_chunks):
+            _time_reads(st, windows[:2])  # warm the page cache and the statement cache
+            wall, cpu, digest = _time_reads(st, windows)
+            # 0.1 s windows: little data per read, so mostly the chunk selection's cost
+            _, cpu_short, digest_short = _time_reads(st, [(a, a + 0.1) for a, _ in windows])
+        digests.add((digest, digest_short))
+        print(
+            f"  {label:<26}: {1e3 * cpu / n_trials:7.2f} ms CPU per trial"
+            f" ({1e3 * wall / n_trials:.2f} ms wall), {cpu:.2f} s CPU for all;"
+            f" 0.1 s windows {1e3 * cpu_short / n_trials:.2f} ms CPU each"
+        )
+    print(f"  same samples in all three: {len(digests) == 1}")
+    if len(digests) != 1:
+        raise SystemExit("the three chunk selections read different samples")
+
+
 def main(argv: list[str]) -> int:
     args = _parse(argv)
     work = Path(tempfile.mkdtemp(prefix="bench_storage_", dir=args.dir))
     try:
         root = DataRoot(work / "sessions")
         root.add_participant("B01")
+        if args.read_trials > 0:
+            _reads(root, work, args.read_trials, args.read_chunk_rows)
+        if args.reads_only:
+            return 0
         if args.realtime_s > 0:
             rt = _realtime(root.create_session("realtime", "B01"), args.realtime_s)
             print(

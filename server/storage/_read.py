@@ -47,7 +47,9 @@ def _overlapping_seqs(
 def overlap_sql(stream: str) -> str:
     """The selection of :func:`_overlapping_seqs`; parameters ``?1`` = t0, ``?2`` = t1 [s]."""
     span = f"(SELECT MAX({CHUNK_SPAN_SQL}) FROM {stream})"
-    lower = f"?1 - {span} - (abs(?1) + {span}) * {_SPAN_MARGIN!r}"
+    # t0 - span - (|t0| + span) * margin, with the span written once: each subquery is
+    # evaluated on its own, and without the span index each is a pass over the rows.
+    lower = f"?1 - abs(?1) * {_SPAN_MARGIN!r} - {span} * {1 + _SPAN_MARGIN!r}"
     return f"SELECT seq FROM {stream} WHERE t0_s BETWEEN {lower} AND ?2 AND +t1_s >= ?1"
 
 
