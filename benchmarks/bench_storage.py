@@ -172,7 +172,9 @@ TRIAL_S, READ_BATCH_S = 4.0, 8.0  # trial length; session time per append in the
 def _scan_select(
     conn: sqlite3.Connection, stream: str, t0: float | None, t1: float | None
 ) -> sqlite3.Cursor:
-    """The chunk selection before the span index (reference): every chunk is looked at."""
+    """The chunk selection before the span index (reference): every chunk is looked at.
+    (It returned ``n_rows, t_blob, data_blob``; the chunk's ``t0_s, t1_s`` are read now too,
+    to skip the mask of a chunk wholly inside the range.)"""
     where, args = [], []
     if t0 is not None:
         where.append("t1_s >= ?")
@@ -180,7 +182,7 @@ def _scan_select(
     if t1 is not None:
         where.append("t0_s <= ?")
         args.append(float(t1))
-    sql = f"SELECT n_rows, t_blob, data_blob FROM {stream}"
+    sql = f"SELECT n_rows, t0_s, t1_s, t_blob, data_blob FROM {stream}"
     if where:
         sql += " WHERE " + " AND ".join(where)
     return conn.execute(sql + " ORDER BY seq", args)

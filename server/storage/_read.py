@@ -16,7 +16,7 @@ from server.storage._tables import CHUNK_SPAN_SQL
 Columns = dict[str, np.ndarray]
 
 
-_CHUNK = "n_rows, t_blob, data_blob"
+_CHUNK = "n_rows, t0_s, t1_s, t_blob, data_blob"
 # How much further back than the largest span an overlapping chunk may start, relative
 # to the times involved: far above float64 rounding (~1e-16) in ``t0 - span`` and in the
 # stored span, far below a sample period; a wider bound only reads an extra chunk.
@@ -66,8 +66,8 @@ def _runs(seqs: list[int]) -> Iterator[tuple[int, int]]:
 
 def _select_chunks(
     conn: sqlite3.Connection, stream: str, t0: float | None, t1: float | None
-) -> Iterator[tuple[int, bytes, bytes]]:
-    """``(n_rows, t_blob, data_blob)`` of the chunks that may overlap [t0, t1], in
+) -> Iterator[tuple[int, float, float, bytes, bytes]]:
+    """``(n_rows, t0_s, t1_s, t_blob, data_blob)`` of the chunks that may overlap [t0, t1], in
     commit (``seq``) order: all of them without bounds, else only the overlapping ones.
 
     The selected chunks are fetched as runs of consecutive ``seq`` (one run for a stream
@@ -106,10 +106,13 @@ def iter_chunks(
     """Yield ``(t_s (n,), values (k, n), names)`` per stored chunk, masked to [t0, t1]."""
     names, idx = _column_index(schema, columns)
     n_cols = len(schema.names)
-    for n_rows, t_blob, data_blob in _select_chunks(conn, schema.name, t0, t1):
+    lo = -math.inf if t0 is None else t0
+    hi = math.inf if t1 is None else t1
+    for n_rows, c_t0, c_t1, t_blob, data_blob in _select_chunks(conn, schema.name, t0, t1):
         t = np.frombuffer(t_blob, dtype="<f8")
         data = np.frombuffer(data_blob, dtype="<f8").reshape(n_cols, n_rows)[idx]
-        if t0 is not None or t1 is not None:
+        # A chunk whose min and max lie in [t0, t1] is kept whole: no mask to build.
+        if (t0 is not None or t1 is not None) and not (c_t0 >= lo and c_t1 <= hi):
             mask = np.ones(n_rows, dtype=bool)
             if t0 is not None:
                 mask &= t >= t0
