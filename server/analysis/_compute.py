@@ -38,7 +38,6 @@ from ._load import (
     session_context,
 )
 from ._load import open_store as _open_store
-from ._windows import NotMonotoneError
 
 DEFAULT_MI_STRIDE = 10
 
@@ -111,12 +110,12 @@ def _choice_options(ctx: Any) -> dict[str, tuple[tuple[str, str], ...]]:
 
 
 def _measure_trials(
-    ctx: SessionContext, config: AnalysisConfig, *, one_pass: bool
+    ctx: SessionContext, config: AnalysisConfig
 ) -> tuple[list[TrialRow], list[ExcludedTrial]]:
     """Measures of every analysed trial of ``ctx`` and the trials excluded."""
     rows: list[TrialRow] = []
     excluded = list(ctx.excluded)
-    for labels, data in iter_trial_data(ctx, one_pass=one_pass):
+    for labels, data in iter_trial_data(ctx):
         key = (ctx.session_id, labels.block_index, labels.trial_index, labels.attempt)
         if isinstance(data, Exception):
             excluded.append(ExcludedTrial(*key, f"unusable samples: {data}"))
@@ -142,11 +141,7 @@ def compute_session(
     t0 = time.perf_counter()
     store = _open_store(folder)
     ctx = session_context(store)
-    try:
-        rows, excluded = _measure_trials(ctx, config, one_pass=True)
-    except NotMonotoneError:
-        # A stream out of time order: the same trials, each read on its own.
-        rows, excluded = _measure_trials(ctx, config, one_pass=False)
+    rows, excluded = _measure_trials(ctx, config)
     result = SessionResult(
         session_id=ctx.session_id,
         folder=str(store.folder),

@@ -34,7 +34,6 @@ from server.protocol import Protocol
 from server.storage import DataRoot, SessionStore, Trial
 
 from ._errors import AnalysisInputError
-from ._windows import iter_windows
 
 CONDITION_OF_KIND: dict[str, str] = {"free_space": "free", "force_field": "field"}
 MEASURE_COLUMNS: tuple[str, ...] = (
@@ -310,27 +309,15 @@ def _trial_data_of(
     )
 
 
-def iter_trial_data(
-    ctx: SessionContext, *, one_pass: bool = False
-) -> Iterator[tuple[TrialLabels, TrialData | Exception]]:
+def iter_trial_data(ctx: SessionContext) -> Iterator[tuple[TrialLabels, TrialData | Exception]]:
     """Each analysed trial with its data, or the exception that made it unusable.
 
-    ``one_pass``: read the state stream once for all trials (``_windows.py``); the same
-    data, but it may raise ``NotMonotoneError`` (then read with ``one_pass=False``).
+    One ``read_stream`` per trial window: storage finds the window's chunks through its
+    index, so a trial costs its own chunks, not a pass over the session's.
     """
-    if not one_pass:
-        for labels in ctx.trials:
-            try:
-                yield labels, trial_data(ctx, labels)
-            except (ValueError, KeyError) as exc:
-                yield labels, exc
-        return
-    names = [c for c in MEASURE_COLUMNS if c in ctx.store.streams["state"].names]
-    windows = [(lab.onset_t_s, lab.end_t_s) for lab in ctx.trials]
-    pairs = zip(ctx.trials, iter_windows(ctx.store, "state", windows, names), strict=True)
-    for labels, (t, cols) in pairs:
+    for labels in ctx.trials:
         try:
-            yield labels, _trial_data_of(ctx, labels, t, cols)
+            yield labels, trial_data(ctx, labels)
         except (ValueError, KeyError) as exc:
             yield labels, exc
 
