@@ -103,6 +103,7 @@ def test_full_queue_drops_without_blocking_and_is_recorded(store: SessionStore) 
     assert store.stream_rows("features") == 3
     (ev,) = store.events(SAMPLES_DROPPED)
     assert ev.payload["batches_total"] == 5 and ev.payload["rows_total"] == 5
+    assert ev.t_s == 2 * 0.04  # the latest committed sample time (the chunks' t1_s)
 
 
 def test_durable_records_are_committed_when_the_future_resolves(store: SessionStore) -> None:
