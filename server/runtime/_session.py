@@ -78,13 +78,20 @@ def _last_t(times: list[np.ndarray]) -> float:
     return max((float(t[-1]) for t in times if len(t)), default=math.nan)
 
 
-def _joined(stream: str, parts: list[tuple[np.ndarray, np.ndarray]]) -> SampleBatch:
-    """A stream's buffered ``(t_s, rows)`` parts as one block (copies of the rows: a
-    source may reuse its arrays; the times were made by the session itself)."""
+def _joined(
+    stream: str, parts: list[tuple[np.ndarray, np.ndarray]], t0_s: float, offset_s: float
+) -> SampleBatch:
+    """A stream's buffered ``(t_loop_s, rows)`` parts as one block: the loop times made
+    session times (``t - t0_s + offset_s``, elementwise: the same numbers as part by
+    part) and copies of the rows (a source may reuse its arrays)."""
     if len(parts) == 1:
-        return stream, parts[0][0], np.array(parts[0][1], dtype=np.float64)
+        return stream, parts[0][0] - t0_s + offset_s, np.array(parts[0][1], dtype=np.float64)
     t = np.concatenate([p[0] for p in parts])
-    return stream, t, np.concatenate([p[1] for p in parts], axis=0, dtype=np.float64)
+    return (
+        stream,
+        t - t0_s + offset_s,
+        np.concatenate([p[1] for p in parts], axis=0, dtype=np.float64),
+    )
 
 
 class LiveSession:
@@ -187,22 +194,30 @@ class LiveSession:
             t_last = _last_t([b[1] for b in batches])
             self.faults.record("storage_queue_full", t_last, f"{streams} batch dropped")
 
-    def _buffer(self, stream: str, t_s: np.ndarray, values: np.ndarray) -> None:
-        self._chunks.setdefault(stream, []).append((t_s, values))
+    def _buffer(self, stream: str, t_loop_s: np.ndarray, values: np.ndarray) -> None:
+        parts = self._chunks.get(stream)
+        if parts is None:
+            self._chunks[stream] = [(t_loop_s, values)]
+        else:
+            parts.append((t_loop_s, values))
 
     def store_raw(self, t_loop_s: np.ndarray, samples: np.ndarray) -> None:
-        """Raw EMG as delivered (buffered; handed to the writer every ``FLUSH_S``)."""
-        self._buffer("emg", t_loop_s - self.clock_t0_s + self.t_offset_s, samples)
+        """Raw EMG as delivered (buffered; handed to the writer every ``flush_s``). The
+        loop times are kept and made session times once per hand-off (``_joined``)."""
+        parts = self._chunks.get("emg")
+        if parts is None:
+            self._chunks["emg"] = [(t_loop_s, samples)]
+        else:
+            parts.append((t_loop_s, samples))
 
     def store_features(
         self, t_loop_s: np.ndarray, rows_raw: np.ndarray, rows_norm: np.ndarray | None
     ) -> None:
         if not len(t_loop_s):
             return
-        t = t_loop_s - self.clock_t0_s + self.t_offset_s
-        self._buffer("rms", t, rows_raw)
+        self._buffer("rms", t_loop_s, rows_raw)
         if rows_norm is not None:
-            self._buffer("features", t, rows_norm)
+            self._buffer("features", t_loop_s, rows_norm)
 
     def maybe_flush(self, t_s: float) -> None:
         """Hand everything buffered to the writer every ``flush_s`` of session time: one
@@ -224,9 +239,9 @@ class LiveSession:
             chunks, self._chunks = self._chunks, {}
             for stream, parts in chunks.items():
                 try:
-                    batches.append(_joined(stream, parts))
+                    batches.append(_joined(stream, parts, self.clock_t0_s, self.t_offset_s))
                 except Exception as exc:  # parts that do not fit together: that stream's fault
-                    t_last = _last_t([p[0] for p in parts])
+                    t_last = _last_t([p[0] - self.clock_t0_s + self.t_offset_s for p in parts])
                     self.faults.record("storage", t_last, f"{stream}: {exc}")
         if batches:
             self.append_rows(batches)
