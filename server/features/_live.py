@@ -48,6 +48,7 @@ from ._stream import _NO_SOS, FeatureState, features_stream
 
 LIVE_CHUNK_MAX = 64  # samples a read may bring to take the compiled path (engine: 2-8)
 _EMPTY_T = np.zeros(0)
+_F64 = np.dtype(np.float64)
 
 
 class LivePipeline:
@@ -57,7 +58,7 @@ class LivePipeline:
         if quality.last.shape[0] != features.n_channels:
             raise ValueError("quality and features states have different channel counts")
         self._lock = threading.Lock()
-        c = features.n_channels
+        c = self._c = features.n_channels
         fc = features.config
         self._LF = np.zeros(N_LF)
         self._LI = np.zeros(N_LI, dtype=np.int64)
@@ -160,11 +161,20 @@ class LivePipeline:
             return self._process(t_s, samples)
 
     def _process(self, t_s: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        t = np.asarray(t_s, dtype=np.float64)
-        x = np.asarray(samples, dtype=np.float64)
-        n = x.shape[0] if x.ndim == 2 else -1
+        t, x = t_s, samples
+        if type(t) is not np.ndarray or t.dtype is not _F64:  # else asarray gives t itself
+            t = np.asarray(t_s, dtype=np.float64)
+        if type(x) is not np.ndarray or x.dtype is not _F64:
+            x = np.asarray(samples, dtype=np.float64)
+        shape = x.shape
         zi = self._zi
-        if n > 0 and zi is not None and x.shape[1] == self._f.n_channels and t.shape == (n,):
+        if (
+            len(shape) == 2
+            and shape[0] > 0
+            and zi is not None
+            and shape[1] == self._c
+            and t.shape == (shape[0],)
+        ):
             k = live_step(
                 t, x, self._LF, self._LI, self._sos, zi, self._work, self._last,
                 self._rows, self._times, self._ends,

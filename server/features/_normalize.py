@@ -13,14 +13,13 @@ at 1.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from functools import lru_cache
 from typing import Annotated
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from ._errors import FeatureInputError
-from ._kernel import normalise_rows
+from ._kernel import normalise_into
 
 DEFAULT_FLOOR = 0.005
 
@@ -79,18 +78,24 @@ class Normalizer(BaseModel):
 
     def apply(self, rows: np.ndarray) -> np.ndarray:
         """``rows`` (k, c) or (c,) divided by the maxima, clipped to [floor, 1]."""
-        r = np.asarray(rows, dtype=np.float64)
-        if r.shape[-1] != self.n_channels:
+        r = rows
+        if type(r) is not np.ndarray or r.dtype is not _F64:  # else asarray returns r itself
+            r = np.asarray(rows, dtype=np.float64)
+        maxima = _maxima(self.max_per_channel)
+        if r.shape[-1] != maxima.shape[0]:
             raise FeatureInputError(
                 f"rows: expected {self.n_channels} channels, got shape {r.shape}"
             )
-        maxima = _maxima(self.max_per_channel)
-        if r.ndim in (1, 2) and r.flags.c_contiguous:
+        if r.ndim == 2 or r.ndim == 1:
             # the live path (a row or two every 40 ms): one compiled pass, same numbers
-            ok, out = normalise_rows(r.reshape(-1, r.shape[-1]), maxima, self.floor)
+            out = np.empty(r.shape)
+            if r.ndim == 2:
+                ok = normalise_into(r, maxima, self.floor, out)
+            else:
+                ok = normalise_into(r.reshape(1, -1), maxima, self.floor, out.reshape(1, -1))
             if not ok:
                 raise FeatureInputError("rows: contain non-finite values")
-            return out.reshape(r.shape)
+            return out
         if not np.isfinite(r).all():
             raise FeatureInputError("rows: contain non-finite values")
         return np.clip(r / maxima, self.floor, 1.0)
@@ -116,11 +121,22 @@ class Normalizer(BaseModel):
             raise FeatureInputError(f"normalizer JSON: {exc}") from None
 
 
-@lru_cache(maxsize=256)
+_F64 = np.dtype(np.float64)
+# max_per_channel tuple's id -> (that tuple, its maxima array); the tuple is held, so
+# its id cannot be reused while it is cached. Cheaper than hashing 8 floats per call.
+_MAXIMA: dict[int, tuple[tuple[float, ...], np.ndarray]] = {}
+
+
 def _maxima(max_per_channel: tuple[float, ...]) -> np.ndarray:
     """The maxima as a read-only array (c,), converted once per normaliser."""
+    hit = _MAXIMA.get(id(max_per_channel))
+    if hit is not None and hit[0] is max_per_channel:
+        return hit[1]
     out = np.asarray(max_per_channel, dtype=np.float64)
     out.flags.writeable = False
+    if len(_MAXIMA) >= 256:
+        _MAXIMA.clear()
+    _MAXIMA[id(max_per_channel)] = (max_per_channel, out)
     return out
 
 

@@ -28,6 +28,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from server.acquisition import EmgChunk
 from server.features import (
     FeatureConfig,
     FeatureState,
@@ -63,6 +64,16 @@ class FrontEndOutput(NamedTuple):
     watchdog: str | None
 
 
+def _is_float_pair(value: Any) -> bool:
+    """A tuple of two Python floats (fe, urd) [rad]: the virtual participant's angle."""
+    return (
+        type(value) is tuple
+        and len(value) == 2
+        and type(value[0]) is float
+        and type(value[1]) is float
+    )
+
+
 def _angle_pair(value: Any) -> tuple[float, float] | None:
     """(fe, urd) [rad] from a float, a pair, or an array whose last row is used."""
     if value is None:
@@ -71,11 +82,8 @@ def _angle_pair(value: Any) -> tuple[float, float] | None:
         value = value()
         if value is None:
             return None
-    # a pair of floats (the virtual participant's every read): what the array path gives
-    if type(value) is tuple and len(value) == 2:
-        fe, urd = value
-        if type(fe) is float and type(urd) is float:
-            return fe, urd
+    if _is_float_pair(value):  # what the array path gives for it
+        return value  # type: ignore[no-any-return]
     arr = np.asarray(value, dtype=np.float64)
     if arr.size == 0:
         return None
@@ -146,34 +154,45 @@ class EmgFrontEnd:
 
     def _read_once(self, now_s: float) -> _Read:
         """Read and process whatever the source has now (no sinks called here)."""
+        source = self.source
         with self.source_lock:
-            chunk = self.source.read()
-            events = self.source.drain_events()
+            chunk = source.read()
+            events = source.drain_events()
         samples = chunk.samples
         if samples.shape[0]:
-            t = np.asarray(chunk.t_s, dtype=np.float64)
+            t = chunk.t_s
+            if type(t) is not np.ndarray or t.dtype is not _F64:  # else asarray gives t itself
+                t = np.asarray(t, dtype=np.float64)
             offset = self._offset_s
             if offset is None:
                 offset = self._offset_s = now_s - float(t[-1])
             if offset != 0.0:  # on the engine's clock the times are used as they come
                 t = t + offset
-            samples = np.asarray(samples, dtype=np.float64)
+            if type(samples) is not np.ndarray or samples.dtype is not _F64:
+                samples = np.asarray(samples, dtype=np.float64)
             rows, times = self._pipeline.process(t, samples)
             if rows.shape[0]:
                 self.latest_rms = rows[-1]
             else:
                 rows, times = _EMPTY_ROWS, _EMPTY_T
-            angle = _angle_pair(getattr(chunk, "measured_angle", None))
-            if angle is not None:
-                self.measured_angle = angle
+            # an EmgChunk has no angle of its own (its slots): skip the failing getattr
+            if type(chunk) is not EmgChunk:
+                angle = _angle_pair(getattr(chunk, "measured_angle", None))
+                if angle is not None:
+                    self.measured_angle = angle
             self.samples_total += samples.shape[0]
             self.arrival_s = now_s
             self.last_sample_t_s = float(t[-1])
         else:
             rows, times, t, samples = _EMPTY_ROWS, _EMPTY_T, _EMPTY_T, _EMPTY_ROWS
-        src_angle = _angle_pair(getattr(self.source, "measured_angle", None))
-        if src_angle is not None:
-            self.measured_angle = src_angle
+        value = getattr(source, "measured_angle", None)
+        if value is not None:
+            if _is_float_pair(value):  # the virtual participant's every read: as it is
+                self.measured_angle = value
+            else:
+                src_angle = _angle_pair(value)
+                if src_angle is not None:
+                    self.measured_angle = src_angle
         return now_s, t, samples, rows, times, events
 
     def poll(self, now_s: float) -> FrontEndOutput:
@@ -264,4 +283,5 @@ class EmgFrontEnd:
 
 
 _EMPTY_ROWS = np.zeros((0, 0))
+_F64 = np.dtype(np.float64)
 _EMPTY_T = np.zeros(0)
