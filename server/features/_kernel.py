@@ -112,34 +112,38 @@ def normalise_into(r: np.ndarray, maxima: np.ndarray, floor: float, out: np.ndar
     return True
 
 
-# Slots of ``live_step``'s packed state: floats LF, integers LI.
+# Slots of ``live_step``'s packed state: floats LF, integers LI. After its N_LF slots LF
+# holds the quality stage's last sample (c,) and then the rows' times (k_cap,); after its
+# N_LI slots LI holds the rows' end indices (k_cap,); ``work`` holds the ring and the new
+# squared samples in its first LI[LI_ROWS0] rows and the RMS rows after them. Three
+# arrays instead of seven: numba unboxes each array argument at every call (~0.15 µs).
 LF_LAST_T, LF_GAP, LF_RAIL_LO, LF_RAIL_HI = 0, 1, 2, 3
 N_LF = 4
 LI_HAS_LAST, LI_CHECK_LO, LI_CHECK_HI, LI_N_SEEN, LI_RING_N, LI_WINDOW, LI_STEP = range(7)
-LI_N_PENDING = 7
-N_LI = 8
+LI_N_PENDING, LI_ROWS0 = 7, 8
+N_LI = 9
 LIVE_NOT_CLEAN, LIVE_TOO_LONG = -1, -2
 
 
 @numba.njit(cache=True, nogil=True)
 def live_step(
     t: np.ndarray, x: np.ndarray, LF: np.ndarray, LI: np.ndarray, sos: np.ndarray,
-    zi: np.ndarray, work: np.ndarray, last: np.ndarray, rows_out: np.ndarray,
-    times_out: np.ndarray, ends_out: np.ndarray,
+    zi: np.ndarray, work: np.ndarray,
 ) -> int:  # fmt: skip
     """The live fast path, on preallocated state updated in place. If the chunk ``t``
     (n,) [s], ``x`` (n, c) has nothing for the quality stage to handle (finite times and
     samples, every step from the last sample's time (if any) in (0, gap], no sample at a
     checked rail), it runs ``stream_step``'s arithmetic and returns the number k of
-    windows this chunk completes, their RMS in ``rows_out[:k]`` and the times of
-    their last samples in ``times_out[:k]``; or ``LIVE_NOT_CLEAN`` (the quality stage
-    has something to handle) / ``LIVE_TOO_LONG`` (the chunk does not fit ``work``),
-    with nothing touched.
+    windows this chunk completes, their RMS in ``work[LI[LI_ROWS0]:][:k]`` and the
+    times of their last samples in ``LF[N_LF + c:][:k]``; or ``LIVE_NOT_CLEAN`` (the
+    quality stage has something to handle) / ``LIVE_TOO_LONG`` (the chunk does not fit
+    ``work``), with nothing touched.
 
-    ``work`` (W - 1 + cap, c) holds the ring of the last squared samples in its first
-    ``LI[LI_RING_N]`` rows (``stream_step``'s ``ring``); the new squared samples go after
-    it and the windows are summed from there, in ``stream_step``'s order. ``last`` (c,)
-    and ``LF[LF_LAST_T]``: the quality stage's last sample and its time."""
+    ``work[:LI[LI_ROWS0]]`` (W - 1 + cap, c) holds the ring of the last squared samples
+    in its first ``LI[LI_RING_N]`` rows (``stream_step``'s ``ring``); the new squared
+    samples go after it and the windows are summed from there, in ``stream_step``'s
+    order. ``LF[N_LF:N_LF + c]`` and ``LF[LF_LAST_T]``: the quality stage's last sample
+    and its time."""
     n, c = x.shape
     prev = LF[LF_LAST_T]
     has_last = LI[LI_HAS_LAST] != 0
@@ -160,8 +164,12 @@ def live_step(
             if (check_lo and v <= rail_lo) or (check_hi and v >= rail_hi):
                 return LIVE_NOT_CLEAN
     r = LI[LI_RING_N]
+    rows0 = LI[LI_ROWS0]
+    rows_out = work[rows0:]
+    times_out = LF[N_LF + c :]
+    ends_out = LI[N_LI:]
     window_n, step_n, n_seen = LI[LI_WINDOW], LI[LI_STEP], LI[LI_N_SEEN]
-    if r + n > work.shape[0] or (n + step_n - 1) // step_n + 1 > rows_out.shape[0]:
+    if r + n > rows0 or (n + step_n - 1) // step_n + 1 > rows_out.shape[0]:
         return LIVE_TOO_LONG
     _filter_squares(x, sos, zi, work, r)
     k = _window_rms(work, r, n, n_seen, window_n, step_n, rows_out, ends_out)
@@ -173,7 +181,7 @@ def live_step(
         for ch in range(c):
             work[i, ch] = work[src + i, ch]
     for ch in range(c):
-        last[ch] = x[n - 1, ch]
+        LF[N_LF + ch] = x[n - 1, ch]
     LF[LF_LAST_T] = t[n - 1]
     LI[LI_HAS_LAST] = 1
     LI[LI_N_SEEN] = n_seen + n

@@ -37,6 +37,7 @@ from ._kernel import (
     LI_N_PENDING,
     LI_N_SEEN,
     LI_RING_N,
+    LI_ROWS0,
     LI_STEP,
     LI_WINDOW,
     N_LF,
@@ -60,13 +61,16 @@ class LivePipeline:
         self._lock = threading.Lock()
         c = self._c = features.n_channels
         fc = features.config
-        self._LF = np.zeros(N_LF)
-        self._LI = np.zeros(N_LI, dtype=np.int64)
-        self._work = np.zeros((fc.window_n - 1 + LIVE_CHUNK_MAX, c))
-        self._rows = np.zeros(((LIVE_CHUNK_MAX + fc.step_n - 1) // fc.step_n + 1, c))
-        self._times = np.zeros(self._rows.shape[0])
-        self._ends = np.zeros(self._rows.shape[0], dtype=np.int64)
-        self._last = np.zeros(c)
+        k_cap = (LIVE_CHUNK_MAX + fc.step_n - 1) // fc.step_n + 1
+        rows0 = fc.window_n - 1 + LIVE_CHUNK_MAX
+        # live_step's packed state (see _kernel): the named parts are views into it
+        self._LF = np.zeros(N_LF + c + k_cap)
+        self._LI = np.zeros(N_LI + k_cap, dtype=np.int64)
+        self._work = np.zeros((rows0 + k_cap, c))
+        self._LI[LI_ROWS0] = rows0
+        self._rows = self._work[rows0:]
+        self._times = self._LF[N_LF + c :]
+        self._last = self._LF[N_LF : N_LF + c]
         self._empty_rows = np.zeros((0, c))
         self._adopt_quality(quality)
         self._adopt_features(features)
@@ -78,11 +82,11 @@ class LivePipeline:
         LF[LF_RAIL_HI] = 0.0 if qc.rail_hi is None else float(qc.rail_hi)
         LI[LI_WINDOW], LI[LI_STEP] = fc.window_n, fc.step_n
         self._sos = _NO_SOS if features.design is None else features.design.sos
-        # warm the compiled fast path now (numba's cache), not in the first live read
+        # warm the compiled fast path now (numba's cache), not in the first live read: on
+        # copies, so nothing here is changed
         live_step(
-            np.zeros(0), np.zeros((0, c)), LF.copy(), LI.copy(), self._sos,
-            np.zeros((self._sos.shape[0], 2, c)), np.zeros((1, c)), np.zeros(c),
-            np.zeros((1, c)), np.zeros(1), np.zeros(1, dtype=np.int64),
+            np.zeros(1), np.zeros((1, c)), LF.copy(), LI.copy(), self._sos,
+            np.zeros((self._sos.shape[0], 2, c)), self._work.copy(),
         )  # fmt: skip
 
     # ----- the states, as the pure functions would have returned them -----------------
@@ -162,9 +166,9 @@ class LivePipeline:
 
     def _process(self, t_s: np.ndarray, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         t, x = t_s, samples
-        if type(t) is not np.ndarray or t.dtype is not _F64:  # else asarray gives t itself
+        if type(t) is not np.ndarray or t.dtype != _F64:  # else asarray gives t itself
             t = np.asarray(t_s, dtype=np.float64)
-        if type(x) is not np.ndarray or x.dtype is not _F64:
+        if type(x) is not np.ndarray or x.dtype != _F64:
             x = np.asarray(samples, dtype=np.float64)
         shape = x.shape
         zi = self._zi
@@ -175,10 +179,7 @@ class LivePipeline:
             and shape[1] == self._c
             and t.shape == (shape[0],)
         ):
-            k = live_step(
-                t, x, self._LF, self._LI, self._sos, zi, self._work, self._last,
-                self._rows, self._times, self._ends,
-            )  # fmt: skip
+            k = live_step(t, x, self._LF, self._LI, self._sos, zi, self._work)
             if k > 0:
                 return self._rows[:k].copy(), self._times[:k].copy()
             if k == 0:

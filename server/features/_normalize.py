@@ -79,7 +79,7 @@ class Normalizer(BaseModel):
     def apply(self, rows: np.ndarray) -> np.ndarray:
         """``rows`` (k, c) or (c,) divided by the maxima, clipped to [floor, 1]."""
         r = rows
-        if type(r) is not np.ndarray or r.dtype is not _F64:  # else asarray returns r itself
+        if type(r) is not np.ndarray or r.dtype != _F64:  # else asarray returns r itself
             r = np.asarray(rows, dtype=np.float64)
         maxima = _maxima(self.max_per_channel)
         if r.shape[-1] != maxima.shape[0]:

@@ -161,14 +161,14 @@ class EmgFrontEnd:
         samples = chunk.samples
         if samples.shape[0]:
             t = chunk.t_s
-            if type(t) is not np.ndarray or t.dtype is not _F64:  # else asarray gives t itself
+            if type(t) is not np.ndarray or t.dtype != _F64:  # else asarray gives t itself
                 t = np.asarray(t, dtype=np.float64)
             offset = self._offset_s
             if offset is None:
                 offset = self._offset_s = now_s - float(t[-1])
             if offset != 0.0:  # on the engine's clock the times are used as they come
                 t = t + offset
-            if type(samples) is not np.ndarray or samples.dtype is not _F64:
+            if type(samples) is not np.ndarray or samples.dtype != _F64:
                 samples = np.asarray(samples, dtype=np.float64)
             rows, times = self._pipeline.process(t, samples)
             if rows.shape[0]:
