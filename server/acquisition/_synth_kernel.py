@@ -10,7 +10,7 @@ samples are bit for bit those of the numpy version (tested against it).
 The two source-to-channel sums stay numpy matmuls in ``_synth_model``: BLAS may
 sum (and fuse) in another order than a hand loop, and int8 rounding would turn
 such last-bit differences into rare count flips. The fused read of a two-source
-stream (``tick_emg``, for ``_synth_stream.TickEmgSynth``) computes them as one fused
+stream (``tick_emg_into``, for ``_synth_stream.TickEmgSynth``) computes them as one fused
 multiply-add per entry (``mix_two``) only in an order measured at run time to equal
 numpy's matmul for that chunk size.
 """
@@ -137,12 +137,12 @@ def mix_two(p: np.ndarray, mix: np.ndarray, form: int) -> np.ndarray:
     return x
 
 
-# Slots of the fused read's packed arguments (``tick_emg``): floats F, counters C.
+# Slots of the fused read's packed arguments (``tick_emg_into``): floats F, counters C.
 F_T0, F_FS, F_FS_DT, F_SCALE, F_GAIN, F_SIG_NOISE, F_FLOOR, F_LO, F_HI = range(9)
 N_F = 9
-C_J, C_K0, C_NDRIVES, C_ZPOS, C_PACKET, C_QUANT, C_STARTED = range(7)
-N_C = 7
-TICK_DONE, TICK_START, TICK_NORMALS, TICK_UNFUSED = 0, 1, 2, 3
+C_J, C_K0, C_NDRIVES, C_ZPOS, C_PACKET, C_QUANT, C_STARTED, C_OUT = range(8)
+N_C = 8
+TICK_START, TICK_NORMALS, TICK_UNFUSED, TICK_ROOM = 1, 2, 3, 4
 
 
 @numba.njit(cache=True)
@@ -173,34 +173,54 @@ def tick_drives(
 
 
 @numba.njit(cache=True, nogil=True)
-def tick_emg(
+def tick_emg_pending(C: np.ndarray) -> int:
+    """Drives (rows of the caller's buffer) not consumed yet, for a compiled caller of
+    ``tick_emg_into`` that appends drives before the EMG (counters ``C``)."""
+    return int(C[C_NDRIVES])
+
+
+@numba.njit(cache=True, nogil=True)
+def tick_emg_set_pending(C: np.ndarray, n: int) -> None:
+    """Set the drives not consumed yet to ``n`` (after appending to the buffer)."""
+    C[C_NDRIVES] = n
+
+
+@numba.njit(cache=True, nogil=True)
+def tick_emg_into(
     now_s: float, F: np.ndarray, C: np.ndarray, drives: np.ndarray, z: np.ndarray,
     sos: np.ndarray, zi: np.ndarray, mix: np.ndarray, mix2: np.ndarray, forms: np.ndarray,
-) -> tuple[int, np.ndarray, np.ndarray]:  # fmt: skip
-    """One read of a two-source stream whose drives come per tick: ``(status, t (n,),
-    x (n, nc))``, the samples due by ``now_s`` in whole packets, in one call.
+    tout: np.ndarray, xout: np.ndarray,
+) -> int:  # fmt: skip
+    """One read of a two-source stream whose drives come per tick, in one call: the
+    samples due by ``now_s`` in whole packets go to rows ``C[C_OUT] ..`` of the output
+    blocks ``tout`` (cap,) [s] and ``xout`` (cap, nc) [counts]; returns how many (>= 0),
+    and ``C[C_OUT]`` moves past them (the caller hands out those rows, never rewritten).
 
     ``tick_drives``, the drives check (``squared_drives``), ``carrier_products`` (its
     state ``zi`` then updated in place), the two mixing sums (``mix_two`` in the form
     ``forms[n]``) and ``add_noise_and_quantize``, on the chunk's normals taken from the
     pre-drawn block ``z`` (flat, from ``C[C_ZPOS]``: the numbers ``standard_normal((n,
-    m))`` would give). Returns before touching anything when Python must act first:
-    ``TICK_START`` (the synthesiser's warm-up has not been drawn), ``TICK_NORMALS``
-    (the block is short), ``TICK_UNFUSED`` (``forms[n]`` < 0: no verified form for n)."""
+    m))`` would give). Returns minus a status before touching anything when Python must
+    act first: ``TICK_START`` (the synthesiser's warm-up has not been drawn),
+    ``TICK_NORMALS`` (the block is short), ``TICK_UNFUSED`` (``forms[n]`` < 0: no
+    verified form for n), ``TICK_ROOM`` (the output blocks are full)."""
     fs = F[F_FS]
     n_due = int(np.floor((now_s - F[F_T0]) * fs + 1e-9)) + 1
     ps = C[C_PACKET]
     n = ((n_due - C[C_J]) // ps) * ps
     nc = mix.shape[1]
     if n <= 0:
-        return TICK_DONE, np.empty(0), np.empty((0, nc))
+        return 0
     if C[C_STARTED] == 0:
-        return TICK_START, np.empty(0), np.empty((0, nc))
+        return -TICK_START
     m = 2 + 2 * nc
     if C[C_ZPOS] + n * m > z.shape[0]:
-        return TICK_NORMALS, np.empty(0), np.empty((0, nc))
+        return -TICK_NORMALS
     if n >= forms.shape[0] or forms[n] < 0:
-        return TICK_UNFUSED, np.empty(0), np.empty((0, nc))
+        return -TICK_UNFUSED
+    o = C[C_OUT]
+    if o + n > tout.shape[0]:
+        return -TICK_ROOM
     t, d, keep = tick_drives(C[C_J], n, fs, F[F_FS_DT], F[F_T0], C[C_K0], drives, C[C_NDRIVES])
     C[C_J] += n
     C[C_K0] += keep
@@ -217,4 +237,9 @@ def tick_emg(
         x, mix_two(dd, mix2, form), zc, 2, F[F_GAIN], F[F_SIG_NOISE], F[F_FLOOR],
         C[C_QUANT] != 0, F[F_LO], F[F_HI],
     )  # fmt: skip
-    return TICK_DONE, t, x
+    for i in range(n):
+        tout[o + i] = t[i]
+        for k in range(nc):
+            xout[o + i, k] = x[i, k]
+    C[C_OUT] = o + n
+    return int(n)

@@ -5,7 +5,9 @@ builds a new state, a dozen small steps that cost more than the arithmetic for t
 engine's chunks of 2-4 samples. :class:`TickEmgSynth` is its mutable twin for a
 source that owns its Generator (the virtual participant): the state lives in arrays
 updated in place, the normals are drawn in blocks, and a read is one call of
-``_synth_kernel.tick_emg`` (nearest-tick drives, check, carrier, mixing, noise).
+``_synth_kernel.tick_emg_into`` (nearest-tick drives, check, carrier, mixing, noise),
+written to preallocated output blocks whose rows are handed out as the chunk's arrays
+(views, never written again: a full block is replaced by a new one, not reused).
 The samples are the very ones of ``synthesize_emg_stream`` fed the same drives:
 
 - the normals: numpy fills ``standard_normal(k)`` element by element, so a block
@@ -31,6 +33,7 @@ from ._synth_kernel import (
     C_J,
     C_K0,
     C_NDRIVES,
+    C_OUT,
     C_PACKET,
     C_QUANT,
     C_STARTED,
@@ -46,13 +49,13 @@ from ._synth_kernel import (
     F_T0,
     N_C,
     N_F,
-    TICK_DONE,
     TICK_NORMALS,
+    TICK_ROOM,
     TICK_START,
     mix_two,
     squared_drives,
     tick_drives,
-    tick_emg,
+    tick_emg_into,
 )
 from ._synth_model import (
     INT8_RAILS,
@@ -65,6 +68,7 @@ from ._synth_model import (
 
 MAX_FUSED_SAMPLES = 16  # chunk sizes checked by mixing_forms (the engine's are 2-8)
 BLOCK_CHUNKS = 256  # normals drawn per block: this many chunks of 4 samples
+OUT_BLOCK = 4096  # samples per output block (about 20 s at 200 Hz)
 _PROBE_ROUNDS = 64
 
 
@@ -115,7 +119,12 @@ class TickEmgSynth:
     samples due by ``now_s``; ``drives`` (cap, 2) holds the ticks not yet consumed in
     its first ``n_drives`` rows, and the leading ones no later sample needs are dropped
     from it in place: ``n_drives`` tells how many are left, also after a read that
-    raised (drives out of [0, 1]: dropped like those of a read that succeeded)."""
+    raised (drives out of [0, 1]: dropped like those of a read that succeeded).
+
+    The returned arrays are rows of the output blocks (views), never written again: they
+    stay valid for as long as the caller keeps them. A source that calls
+    ``tick_emg_into`` from a compiled read of its own passes :meth:`kernel_args` and
+    gives the call's result to :meth:`take` (>= 0) or :meth:`handle` (< 0)."""
 
     def __init__(
         self,
@@ -149,6 +158,11 @@ class TickEmgSynth:
         self._mix2 = np.ascontiguousarray(self._plan.mix2_t)
         self._forms = mixing_forms(config) if forms is None else np.asarray(forms, np.int64)
         self._scale = 1.0
+        self._tout = np.empty(0)  # output blocks, allocated at the first samples
+        self._xout = np.empty((0, config.n_channels))
+        self._o = 0  # == C[C_OUT]: the next row of the output blocks
+        self._no_t = self._tout  # size 0: safe to share
+        self._no_x = self._xout
 
     @property
     def state(self) -> SynthState | None:
@@ -177,24 +191,69 @@ class TickEmgSynth:
         """Rows of the caller's drives not consumed yet (after the last read)."""
         return int(self._C[C_NDRIVES])
 
+    @n_drives.setter
+    def n_drives(self, n: int) -> None:
+        """For a caller that appends drives between compiled reads (``kernel_args``)."""
+        self._C[C_NDRIVES] = n
+
+    def kernel_args(
+        self,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+               np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+        """(F, C, z, sos, zi, mix, mix2, forms, tout, xout): ``tick_emg_into``'s arguments
+        but ``now_s`` and ``drives``, in its order. :meth:`handle` replaces some of them:
+        take them again after it."""
+        return (self._F, self._C, self._z, self._sos, self._zi, self._mix, self._mix2,
+                self._forms, self._tout, self._xout)  # fmt: skip
+
     def read(
         self, now_s: float, drives: np.ndarray, n_drives: int
     ) -> tuple[np.ndarray, np.ndarray]:
         C = self._C
         C[C_NDRIVES] = n_drives
+        F = self._F
         while True:
-            status, t, x = tick_emg(
-                now_s, self._F, C, drives, self._z, self._sos, self._zi,
-                self._mix, self._mix2, self._forms,
+            r = tick_emg_into(
+                now_s, F, C, drives, self._z, self._sos, self._zi,
+                self._mix, self._mix2, self._forms, self._tout, self._xout,
             )  # fmt: skip
-            if status == TICK_DONE:
-                return t, x
-            if status == TICK_START:
-                self._start()
-            elif status == TICK_NORMALS:
-                self._refill(self._need(now_s))
-            else:
-                return self._unfused(now_s, drives)
+            if r >= 0:
+                return self.take(r)
+            out = self.handle(-r, now_s, drives)
+            if out is not None:
+                return out
+
+    def take(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``n`` rows ``tick_emg_into`` just wrote: (t (n,) [s], x (n, nc) [counts])."""
+        if not n:
+            return self._no_t, self._no_x
+        o = self._o
+        self._o = o + n
+        return self._tout[o : o + n], self._xout[o : o + n]
+
+    def handle(
+        self, status: int, now_s: float, drives: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Python's part of a ``tick_emg_into`` status (returned as ``-status``): None
+        when the call is to be made again, or the read itself (``TICK_UNFUSED``: the
+        numpy path)."""
+        if status == TICK_START:
+            self._start()
+        elif status == TICK_NORMALS:
+            self._refill(self._need(now_s))
+        elif status == TICK_ROOM:
+            self._new_blocks(self._n_new(now_s))
+        else:
+            return self._unfused(now_s, drives)
+        return None
+
+    def _new_blocks(self, n: int) -> None:
+        """Fresh output blocks (the old ones stay with the rows handed out)."""
+        size = max(n, OUT_BLOCK)
+        self._tout = np.empty(size)
+        self._xout = np.empty((size, self.config.n_channels))
+        self._o = 0
+        self._C[C_OUT] = 0
 
     def _n_new(self, now_s: float) -> int:
         F, C = self._F, self._C

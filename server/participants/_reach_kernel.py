@@ -5,7 +5,9 @@ screen is sampled once per read): per tick, first the motion capture if a sample
 due (the state before the step), then the policy looks (``_policy_kernel``), the
 intent at t and t + lead drives the body step (``_kernel.body_step``), and the drives
 are recorded. This is ``VirtualParticipantSource._tick`` of the reaching path, with
-the same arithmetic in the same order.
+the same arithmetic in the same order. :func:`participant_read` is a whole read: those
+ticks, then the EMG of the drives (``tick_emg_into``, the samples of ``TickEmgSynth``),
+so that a read costs one dispatch from Python.
 
 Random numbers stay numpy's: the body's and the motion capture's blocks are drawn by
 ``VirtualBody`` / ``VirtualMocap`` exactly as when they step one at a time, and the
@@ -16,13 +18,18 @@ every 2048 ticks (a body block), every 1024 motion-capture samples, and when the
 policy's buffer runs low.
 
 Counters ``cnt`` (int64, N_CNT): body step index and noise row, motion-capture samples
-taken, the tick of the next one and its noise row, records written.
+taken, the tick of the next one and its noise row, records written, ticks stepped, and
+the motion-capture ring's first row, rows held and rows dropped. The ring (cap, 3) keeps
+the latest ``cap`` samples (t [s], FE [rad], URD [rad]) until the source's consumer
+drains them; when it is full the oldest is overwritten and counted as dropped.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from server.acquisition import tick_emg_into, tick_emg_pending, tick_emg_set_pending
 
 from ._kernel import S_Q, S_Q_URD, S_U_EXT, S_U_FLEX, body_step
 from ._policy_kernel import (
@@ -39,30 +46,56 @@ from ._policy_kernel import (
 
 STATUS_DONE, STATUS_BODY_NOISE, STATUS_MOCAP_NOISE, STATUS_NORMALS, STATUS_RING = 0, 1, 2, 3, 4
 
+STATUS_ROOM = 5  # the drives do not fit: the caller grows them
+STATUS_EMG = 16  # participant_read: -(STATUS_EMG + s) is tick_emg_into's status s
+
 C_BODY_K, C_BODY_ZI, C_MOCAP_J, C_MOCAP_K, C_MOCAP_I, C_REC = 0, 1, 2, 3, 4, 5
-N_CNT = 6
+C_K, C_RING_HEAD, C_RING_LEN, C_RING_DROP = 6, 7, 8, 9
+N_CNT = 10
 
 # Scalars of the read, packed (fewer arguments: numba's dispatch costs per argument).
-V_T0, V_DT, V_LEAD, V_CURSOR, V_CURSOR_SHOWN, V_TARGET, V_TARGET_SHOWN = 0, 1, 2, 3, 4, 5, 6
-V_MOCAP_FS_DT, V_MOCAP_SD, V_MOCAP_LEAK = 7, 8, 9
-N_V = 10
+V_T0, V_DT, V_LEAD = 0, 1, 2
+V_MOCAP_FS_DT, V_MOCAP_SD, V_MOCAP_LEAK = 3, 4, 5
+V_MEAS_FE, V_MEAS_URD, V_MEAS_SHOWN = 6, 7, 8  # the latest motion-capture sample
+N_V = 9
+
+
+@njit(cache=True, nogil=True)
+def ring_push(mring: np.ndarray, cnt: np.ndarray, t_s: float, fe: float, urd: float) -> None:
+    """Append a motion-capture sample to the ring (the oldest overwritten when full)."""
+    cap = mring.shape[0]
+    head, ln = cnt[C_RING_HEAD], cnt[C_RING_LEN]
+    if ln == cap:
+        r = head
+        cnt[C_RING_HEAD] = (head + 1) % cap
+        cnt[C_RING_DROP] += 1
+    else:
+        r = (head + ln) % cap
+        cnt[C_RING_LEN] = ln + 1
+    mring[r, 0], mring[r, 1], mring[r, 2] = t_s, fe, urd
 
 
 @njit(cache=True, nogil=True)
 def reach_run(
-    k0: int, n: int, V: np.ndarray, SP: np.ndarray, PS: np.ndarray, PI: np.ndarray,
-    ring: np.ndarray, zbuf: np.ndarray, S: np.ndarray, bring: np.ndarray, P: np.ndarray,
-    Z: np.ndarray, mnoise: np.ndarray, cnt: np.ndarray, rec: np.ndarray, mout: np.ndarray,
+    k0: int, n: int, cursor: float, target: float, V: np.ndarray, SP: np.ndarray,
+    PS: np.ndarray, PI: np.ndarray, ring: np.ndarray, zbuf: np.ndarray, S: np.ndarray,
+    bring: np.ndarray, P: np.ndarray, Z: np.ndarray, mnoise: np.ndarray, cnt: np.ndarray,
+    rec: np.ndarray, mring: np.ndarray,
 ) -> tuple[int, int, int]:  # fmt: skip
-    """Step up to ``n`` ticks from tick ``k0``; returns (ticks stepped, status, motion-
-    capture samples written to ``mout`` (n, 3): t [s], FE [rad], URD [rad]).
+    """Step up to ``n`` ticks from tick ``k0`` with the screen's ``cursor`` and
+    ``target`` [rad] (NaN: not shown); returns (ticks stepped, status, motion-capture
+    samples taken, pushed to the ring ``mring`` (cap, 3): t [s], FE [rad], URD [rad]).
 
-    ``rec`` (cap, 2): the drives (extensor, flexor) of tick j go to row ``cnt[C_REC]``;
-    ``S``, ``bring``, ``P``, ``Z``: the body's state, delay line, parameters and noise
-    block (``_kernel``); ``mnoise`` (m, 2): the motion capture's noise block."""
+    ``rec`` (rows, 2): the drives (extensor, flexor) of tick j go to row ``cnt[C_REC]``
+    (room for ``n`` rows is the caller's); ``S``, ``bring``, ``P``, ``Z``: the body's
+    state, delay line, parameters and noise block (``_kernel``); ``mnoise`` (m, 2): the
+    motion capture's noise block."""
     t0, dt, lead = V[V_T0], V[V_DT], V[V_LEAD]
-    cursor, cursor_shown = V[V_CURSOR], V[V_CURSOR_SHOWN] != 0.0
-    target, target_shown = V[V_TARGET], V[V_TARGET_SHOWN] != 0.0
+    cursor_shown, target_shown = cursor == cursor, target == target  # NaN: not shown
+    if not cursor_shown:
+        cursor = 0.0
+    if not target_shown:
+        target = 0.0
     cap = ring.shape[0]
     n_mocap = 0
     for j in range(n):
@@ -82,9 +115,10 @@ def reach_run(
             i = cnt[C_MOCAP_I]
             s = V[V_MOCAP_SD]
             q_fe, q_urd = S[S_Q], S[S_Q_URD]
-            mout[n_mocap, 0] = t
-            mout[n_mocap, 1] = q_fe + V[V_MOCAP_LEAK] * q_urd + s * mnoise[i, 0]
-            mout[n_mocap, 2] = q_urd + s * mnoise[i, 1]
+            fe = q_fe + V[V_MOCAP_LEAK] * q_urd + s * mnoise[i, 0]
+            urd = q_urd + s * mnoise[i, 1]
+            ring_push(mring, cnt, t, fe, urd)
+            V[V_MEAS_FE], V[V_MEAS_URD], V[V_MEAS_SHOWN] = fe, urd, 1.0
             n_mocap += 1
             cnt[C_MOCAP_I] = i + 1
             cnt[C_MOCAP_J] += 1
@@ -101,6 +135,46 @@ def reach_run(
         rec[r, 0], rec[r, 1] = S[S_U_EXT], S[S_U_FLEX]
         cnt[C_REC] = r + 1
     return n, STATUS_DONE, n_mocap
+
+
+@njit(cache=True, nogil=True)
+def participant_read(
+    n_due: int, cursor: float, target: float, emg_now_s: float, V: np.ndarray,
+    SP: np.ndarray, PS: np.ndarray, PI: np.ndarray, ring: np.ndarray, zbuf: np.ndarray,
+    S: np.ndarray, bring: np.ndarray, P: np.ndarray, Z: np.ndarray, mnoise: np.ndarray,
+    cnt: np.ndarray, mring: np.ndarray, drives: np.ndarray, F: np.ndarray, C: np.ndarray,
+    z: np.ndarray, sos: np.ndarray, zi: np.ndarray, mix: np.ndarray, mix2: np.ndarray,
+    forms: np.ndarray, tout: np.ndarray, xout: np.ndarray,
+) -> int:  # fmt: skip
+    """A whole read: the reaching ticks ``cnt[C_K] .. n_due - 1`` (:func:`reach_run`,
+    their drives appended to ``drives`` behind those the EMG has not consumed yet),
+    then, unless ``emg_now_s`` is NaN, the EMG due by ``emg_now_s``
+    (``tick_emg_into`` on ``F`` .. ``xout``, ``TickEmgSynth.kernel_args``).
+
+    Returns the number of EMG samples written (>= 0), or minus a status where Python
+    must act and call again: ``STATUS_BODY_NOISE`` .. ``STATUS_ROOM`` (the ticks; those
+    before it are stepped) or ``STATUS_EMG + s`` (``tick_emg_into``'s status s, every
+    tick stepped)."""
+    k = cnt[C_K]
+    if k < n_due:
+        pending = tick_emg_pending(C)
+        if pending + n_due - k > drives.shape[0]:
+            return -STATUS_ROOM
+        cnt[C_REC] = pending
+        done, status, _ = reach_run(
+            k, n_due - k, cursor, target, V, SP, PS, PI, ring, zbuf, S, bring, P, Z,
+            mnoise, cnt, drives, mring,
+        )  # fmt: skip
+        cnt[C_K] = k + done
+        tick_emg_set_pending(C, cnt[C_REC])
+        if status != STATUS_DONE:
+            return -status
+    if emg_now_s != emg_now_s:
+        return 0
+    r = tick_emg_into(emg_now_s, F, C, drives, z, sos, zi, mix, mix2, forms, tout, xout)
+    if r < 0:
+        return r - STATUS_EMG
+    return r
 
 
 @njit(cache=True, nogil=True)

@@ -54,31 +54,40 @@ from ._policy_compiled import CompiledPolicy
 from ._reach_kernel import (
     C_BODY_K,
     C_BODY_ZI,
+    C_K,
     C_MOCAP_I,
     C_MOCAP_J,
     C_MOCAP_K,
-    C_REC,
+    C_RING_DROP,
+    C_RING_HEAD,
+    C_RING_LEN,
     N_CNT,
     N_V,
     STATUS_BODY_NOISE,
-    STATUS_DONE,
+    STATUS_EMG,
     STATUS_MOCAP_NOISE,
     STATUS_NORMALS,
-    V_CURSOR,
-    V_CURSOR_SHOWN,
+    STATUS_RING,
     V_DT,
     V_LEAD,
+    V_MEAS_FE,
+    V_MEAS_SHOWN,
+    V_MEAS_URD,
     V_MOCAP_FS_DT,
     V_MOCAP_LEAK,
     V_MOCAP_SD,
     V_T0,
-    V_TARGET,
-    V_TARGET_SHOWN,
-    reach_run,
+    participant_read,
+    ring_push,
 )
 from ._strategy import KEEPS_LOW, ReachingStrategy
 
 PAPER_CONTACT_RAD = math.radians(1.4)  # (8 + 6) dp at 10 px/deg (protocols/paper.toml)
+# Motion-capture samples kept for drain_mocap: about 41 s at the profiles' 100 Hz. The
+# runtime reads only the latest (measured_angle) and never drains, so a session must not
+# keep them all; a consumer that drains at least this often loses none.
+MOCAP_CAPACITY = 4096
+_NAN = math.nan
 
 
 @dataclass(frozen=True, slots=True)
@@ -131,8 +140,12 @@ class VirtualParticipantSource(EmgSource):
         contact_rad: float = PAPER_CONTACT_RAD,
         start_rad: float = 0.0,
         packet_samples: int = 2,
+        mocap_capacity: int = MOCAP_CAPACITY,
     ) -> None:
         super().__init__(clock)
+        if mocap_capacity < 1:
+            raise ValueError(f"mocap_capacity: must be >= 1, got {mocap_capacity}")
+        self.mocap_capacity = int(mocap_capacity)
         if packet_samples < 1:
             raise ValueError(f"packet_samples: must be >= 1, got {packet_samples}")
         self.packet_samples = int(packet_samples)
@@ -147,7 +160,7 @@ class VirtualParticipantSource(EmgSource):
         self._lead = participant.feedforward_lead_s
         self._q_int = self.start_rad
         self._following = False
-        self._measured: tuple[float, float] | None = None
+        self._reached = False  # the intended angle is the compiled policy's (_run)
         self._no_wrist = participant.angle_source == "cue"  # no wrist to measure
         self._ready = False  # policy, follower and body exist from start() on
 
@@ -221,8 +234,8 @@ class VirtualParticipantSource(EmgSource):
             dt_s=self.dt_s,
             packet_samples=self.packet_samples,
         )
-        self._drives = np.zeros((256, 2))  # (ext, flex) per tick not yet consumed
-        self._n_drives = 0
+        # (ext, flex) per tick not yet consumed by the EMG: the first self._emg.n_drives
+        self._drives = np.zeros((256, 2))
         self._mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
         self._mocap_j, self._mocap_k = 0, 0  # next motion-capture sample and its tick
         self._V = np.zeros(N_V)  # the compiled read's scalars (_reach_kernel)
@@ -235,11 +248,12 @@ class VirtualParticipantSource(EmgSource):
         # copies are brought up to date before Python steps (_sync_counters).
         self._in_kernel = False
         self._karr = self._body.kernel_arrays()
-        # motion-capture samples (t_s, fe_rad, urd_rad) since drain_mocap, in rows
-        self._mbuf = np.zeros((256, 3))
-        self._n_m = 0
-        self._measured = None
+        # the motion-capture samples (t_s, fe_rad, urd_rad) not drained: a ring of the
+        # latest mocap_capacity (cnt: first row, rows held, rows dropped)
+        self._mring = np.zeros((self.mocap_capacity, 3))
+        self._reached = False
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
+        self._kernel_args()
         self._ready = True
         self._transition(ConnectionState.STREAMING, "connected", f"virtual {prof} seed {seed}")
 
@@ -258,12 +272,17 @@ class VirtualParticipantSource(EmgSource):
     @property
     def measured_angle(self) -> tuple[float, float] | None:
         """Latest motion-capture sample (FE, URD) [rad]; None without a wrist to measure."""
-        return None if self._no_wrist else self._measured
+        if self._no_wrist or not self._ready:
+            return None
+        V = self._V
+        if not V[V_MEAS_SHOWN]:
+            return None
+        return float(V[V_MEAS_FE]), float(V[V_MEAS_URD])
 
     @property
     def intended_angle(self) -> float:
         """The intended FE angle [rad] at the last tick."""
-        return self._q_int
+        return self.policy.intended if self._reached else self._q_int
 
     @property
     def cocontraction(self) -> float:
@@ -275,15 +294,42 @@ class VirtualParticipantSource(EmgSource):
     def pending_drives(self) -> np.ndarray:
         """A copy of the drives (extensor, flexor), one row per tick, that the EMG has not
         consumed yet (all ticks from the start if ``read`` was never called), (n, 2)."""
-        return self._drives[: self._n_drives].copy()
+        return self._drives[: self._emg.n_drives].copy()
 
     def drain_mocap(self) -> list[tuple[float, float, float]]:
-        """Motion-capture samples (t_s, fe_rad, urd_rad) since the last call."""
+        """Motion-capture samples (t_s, fe_rad, urd_rad) since the last call: the latest
+        ``mocap_capacity`` of them (older ones are dropped, see :attr:`mocap_dropped`)."""
         if not self._ready:
             return []
-        rows = self._mbuf[: self._n_m].tolist()
-        self._n_m = 0
+        cnt, ring = self._cnt, self._mring
+        head, n = int(cnt[C_RING_HEAD]), int(cnt[C_RING_LEN])
+        rows = ring[(head + np.arange(n)) % ring.shape[0]].tolist()
+        cnt[C_RING_HEAD], cnt[C_RING_LEN] = 0, 0
         return [(r[0], r[1], r[2]) for r in rows]
+
+    @property
+    def mocap_dropped(self) -> int:
+        """Motion-capture samples dropped undrained (the ring of ``mocap_capacity`` full)."""
+        return int(self._cnt[C_RING_DROP]) if self._ready else 0
+
+    def _kernel_args(self) -> None:
+        """``participant_read``'s arrays, taken again whenever one of them is replaced."""
+        p = self.policy
+        S, bring, P, Z = self._karr
+        self._args = (
+            self._V, p.SP, p.PS, p.PI, p.ring, p.zbuf, S, bring, P, Z, self._mocap.noise,
+            self._cnt, self._mring, self._drives, *self._emg.kernel_args(),
+        )  # fmt: skip
+
+    def _enter_kernel(self) -> None:
+        """Hand the body's and the motion capture's counters to the compiled reads."""
+        cnt, body = self._cnt, self._body
+        cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
+        cnt[C_MOCAP_J], cnt[C_MOCAP_K] = self._mocap_j, self._mocap_k
+        cnt[C_MOCAP_I] = self._mocap.index
+        self._karr = body.kernel_arrays()  # Python's steps may have drawn a new block
+        self._in_kernel = True
+        self._kernel_args()
 
     def _sync_counters(self) -> None:
         """Bring the body's and the motion capture's counters back from ``cnt`` (after
@@ -295,112 +341,121 @@ class VirtualParticipantSource(EmgSource):
             self._mocap.index = int(cnt[C_MOCAP_I])
             self._in_kernel = False
 
-    def _follow_tick(self, t: float, cue: tuple[float, float], instruction: str | None) -> None:
-        """One tick following the acquisition cue (Python: not in the trial blocks)."""
-        if not self._following:
-            self.follower.reset(t, self._q_int)
-            self._following = True
-        f = self.follower
-        f.observe(t, cue[0], cue[1], instruction)
-        q, dq, _ = f.intent(t)
-        qa, dqa, ddqa = f.intent(t, self._lead)
-        self._q_int = q
-        self._drives[self._n_drives] = self._body.step(
-            qa, dqa, ddqa, q, dq, f.cocontraction, f.q_urd_rad
-        )
-        self._n_drives += 1
-
-    def advance(self, now_s: float) -> None:
-        """Step the participant through every tick at or before ``now_s``."""
-        n_due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) + 1
-        if n_due <= self._k:
-            return
-        cursor, target, cue, instruction = _as_view(
-            self._screen() if self._screen is not None else None
-        )
-        n = n_due - self._k  # room for n more ticks of drives and motion-capture rows
-        self._drives = _room(self._drives, self._n_drives, n)
-        self._mbuf = _room(self._mbuf, self._n_m, n)
-        if cue is None:
-            self._reach(n_due, cursor, target)
-            return
+    def _follow(self, n_due: int, cue: tuple[float, float], instruction: str | None) -> None:
+        """Ticks ``self._k .. n_due - 1`` following the acquisition cue (Python: not in the
+        trial blocks)."""
         self._sync_counters()
+        if not self._following:
+            self.follower.reset(self._t0 + self._k * self.dt_s, self.intended_angle)
+            self._following = True
+            self._reached = False
+        emg = self._emg
+        r = emg.n_drives
+        self._drives = _room(self._drives, r, n_due - self._k)
+        f, body, drives = self.follower, self._body, self._drives
         for k in range(self._k, n_due):
+            t = self._t0 + k * self.dt_s
             if k >= self._mocap_k:  # a motion-capture sample of the state at this tick
-                self._measure(self._t0 + k * self.dt_s)
+                self._measure(t)
                 self._mocap_j += 1
                 self._mocap_k = round(self._mocap_j / (self.participant.mocap_fs_hz * self.dt_s))
-            self._follow_tick(self._t0 + k * self.dt_s, cue, instruction)
+            f.observe(t, cue[0], cue[1], instruction)
+            q, dq, _ = f.intent(t)
+            qa, dqa, ddqa = f.intent(t, self._lead)
+            self._q_int = q
+            drives[r] = body.step(qa, dqa, ddqa, q, dq, f.cocontraction, f.q_urd_rad)
+            r += 1
+        emg.n_drives = r
         self._k = n_due
-
-    def _reach(self, n_due: int, cursor: float | None, target: float | None) -> None:
-        """Ticks ``self._k .. n_due - 1`` of the reaching policy, motion capture and body
-        in compiled calls (``_reach_kernel.reach_run``: one per read, plus one per new
-        block of random numbers)."""
-        p, body, mocap = self.policy, self._body, self._mocap
-        if self._following:
-            p.reset(self._t0 + self._k * self.dt_s, self._q_int)
-            self._following = False
-        V, cnt = self._V, self._cnt
-        V[V_CURSOR], V[V_CURSOR_SHOWN] = (0.0, 0.0) if cursor is None else (cursor, 1.0)
-        V[V_TARGET], V[V_TARGET_SHOWN] = (0.0, 0.0) if target is None else (target, 1.0)
-        if not self._in_kernel:
-            cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
-            cnt[C_MOCAP_J], cnt[C_MOCAP_K] = self._mocap_j, self._mocap_k
-            cnt[C_MOCAP_I] = mocap.index
-            self._karr = body.kernel_arrays()  # Python's steps may have drawn a new block
-            self._in_kernel = True
-        cnt[C_REC] = self._n_drives
-        k = self._k
-        while k < n_due:
-            S, ring, P, Z = self._karr
-            done, status, n_mocap = reach_run(
-                k, n_due - k, V, p.SP, p.PS, p.PI, p.ring, p.zbuf,
-                S, ring, P, Z, mocap.noise, cnt, self._drives, self._mbuf[self._n_m :],
-            )  # fmt: skip
-            if n_mocap:
-                self._n_m += n_mocap
-                last = self._mbuf[self._n_m - 1]
-                self._measured = (float(last[1]), float(last[2]))
-            k += done
-            if status == STATUS_DONE:
-                break
-            if status == STATUS_BODY_NOISE:  # where VirtualBody.step draws its next block
-                body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
-                body.refill_noise()
-                cnt[C_BODY_ZI] = body.noise_row
-                self._karr = body.kernel_arrays()
-            elif status == STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
-                mocap.refill()
-                cnt[C_MOCAP_I] = mocap.index
-            elif status == STATUS_NORMALS:
-                p.refill_normals()
-            else:
-                p.grow_history()
-        self._n_drives = int(cnt[C_REC])
-        self._q_int = p.intended
-        self._k = n_due
+        self._cnt[C_K] = n_due
+        self._kernel_args()
 
     def _measure(self, t_s: float) -> None:
         fe, urd = self._mocap.measure(self._body.q, self._body.q_urd)
-        self._measured = (fe, urd)
-        row = self._mbuf[self._n_m]
-        row[0], row[1], row[2] = t_s, fe, urd
-        self._n_m += 1
+        V = self._V
+        V[V_MEAS_FE], V[V_MEAS_URD], V[V_MEAS_SHOWN] = fe, urd, 1.0
+        ring_push(self._mring, self._cnt, t_s, fe, urd)
+
+    def advance(self, now_s: float) -> None:
+        """Step the participant through every tick at or before ``now_s`` (no EMG)."""
+        self._run(now_s, False)
 
     def read(self) -> EmgChunk:
         """EMG samples due up to ``clock()``, delivered in packets of ``packet_samples``
         (the Myo sends 2 samples per notification): a packet arrives when its last
         sample is due."""
-        self._require_started()
         if self._state is not ConnectionState.STREAMING:
+            self._require_started()
             return self._empty()
-        now = float(self._clock())
-        self.advance(now)
-        try:
-            t, x = self._emg.read(now, self._drives, self._n_drives)
-        finally:  # the ticks it consumed, also when the drives were refused
-            self._n_drives = self._emg.n_drives
-        if not t.shape[0]:
+        return self._run(float(self._clock()), True)
+
+    def _run(self, now_s: float, emg: bool) -> EmgChunk:
+        """The ticks due by ``now_s`` and (``emg``) the EMG samples due: while reaching,
+        one compiled call (``participant_read``) for both."""
+        n_due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) + 1
+        cursor = target = _NAN  # NaN: not shown
+        if n_due > self._k:
+            cur, tgt, cue, instruction = _as_view(
+                self._screen() if self._screen is not None else None
+            )
+            if cue is not None:
+                self._follow(n_due, cue, instruction)
+            else:
+                if self._following:
+                    self.policy.reset(self._t0 + self._k * self.dt_s, self._q_int)
+                    self._following = False
+                if not self._in_kernel:
+                    self._enter_kernel()
+                self._reached = True
+                if cur is not None:
+                    cursor = float(cur)
+                if tgt is not None:
+                    target = float(tgt)
+        elif not emg:
             return self._empty_chunk
-        return EmgChunk.trusted(t, x)
+        emg_now_s = now_s if emg else _NAN
+        try:
+            while True:
+                r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
+                if r >= 0:
+                    break
+                out = self._handle(-r, now_s, n_due)
+                if out is not None:  # the EMG's numpy path
+                    self._k = max(self._k, n_due)
+                    return EmgChunk.trusted(*out) if out[0].shape[0] else self._empty_chunk
+        except BaseException:
+            self._k = int(self._cnt[C_K])  # the ticks stepped before the error
+            raise
+        if n_due > self._k:
+            self._k = n_due
+        if not r:
+            return self._empty_chunk
+        return EmgChunk.trusted(*self._emg.take(r))
+
+    def _handle(
+        self, status: int, now_s: float, n_due: int
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Python's part of a ``participant_read`` status: a refill, a larger buffer, or
+        the EMG's (its numpy path's samples, returned)."""
+        if status >= STATUS_EMG:
+            out = self._emg.handle(status - STATUS_EMG, now_s, self._drives)
+            if out is None:
+                self._kernel_args()
+            return out
+        cnt, body = self._cnt, self._body
+        if status == STATUS_BODY_NOISE:  # where VirtualBody.step draws its next block
+            body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
+            body.refill_noise()
+            cnt[C_BODY_ZI] = body.noise_row
+            self._karr = body.kernel_arrays()
+        elif status == STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
+            self._mocap.refill()
+            cnt[C_MOCAP_I] = self._mocap.index
+        elif status == STATUS_NORMALS:
+            self.policy.refill_normals()
+        elif status == STATUS_RING:
+            self.policy.grow_history()
+        else:  # STATUS_ROOM: the drives of the ticks left do not fit
+            self._drives = _room(self._drives, self._emg.n_drives, n_due - int(cnt[C_K]))
+        self._kernel_args()
+        return None

@@ -15,7 +15,12 @@ import math
 import numpy as np
 import pytest
 
-from server.acquisition import SyntheticEmgConfig, TickEmgSynth, synthesize_emg_stream
+from server.acquisition import (
+    SyntheticEmgConfig,
+    TickEmgSynth,
+    _synth_stream,
+    synthesize_emg_stream,
+)
 from server.acquisition._synth_stream import MAX_FUSED_SAMPLES, mixing_forms
 
 
@@ -145,6 +150,36 @@ def test_invalid_drives_raise_by_name_and_the_stream_goes_on_as_before() -> None
             continue
         t, x = syn.read(now, buf, n_buf)
         n_buf = syn.n_drives
+        assert t.tobytes() == t_ref.tobytes() and x.tobytes() == x_ref.tobytes()
+
+
+def test_chunks_handed_out_are_never_written_again(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A read's arrays are rows of the output blocks: kept to the end of the run, with
+    blocks of 7 samples (a new block every few reads, and reads larger than a block),
+    every chunk still holds the reference's samples."""
+    monkeypatch.setattr(_synth_stream, "OUT_BLOCK", 7)
+    config, t0, dt = CONFIGS[0], 1.5, 0.001
+    ref = _Reference(config, 9, t0, dt, 2)
+    syn = TickEmgSynth(config, np.random.default_rng(9), t0_s=t0, dt_s=dt, packet_samples=2)
+    buf, n_buf = np.zeros((4096, 2)), 0
+    rng = np.random.default_rng(10)
+    kept, expected = [], []
+    k = 0
+    while k < 6000:
+        step = int(rng.integers(0, 56))  # 0-55 ms: up to 11 samples, above the block
+        for _ in range(step):
+            d = _drive(rng)
+            ref.drives.append(d)
+            buf[n_buf] = d
+            n_buf += 1
+        k += step
+        now = t0 + (k - 1) * dt
+        kept.append(syn.read(now, buf, n_buf))
+        n_buf = syn.n_drives
+        expected.append(ref.read(now))
+    assert sum(t.shape[0] for t, _ in kept) > 1000
+    assert max(t.shape[0] for t, _ in kept) > 7
+    for (t, x), (t_ref, x_ref) in zip(kept, expected, strict=True):
         assert t.tobytes() == t_ref.tobytes() and x.tobytes() == x_ref.tobytes()
 
 

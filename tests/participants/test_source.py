@@ -19,6 +19,7 @@ from server.participants import (
     make_individual,
     make_virtual_source,
 )
+from server.participants._source import MOCAP_CAPACITY
 from server.runtime._sources import make_source
 
 
@@ -85,6 +86,63 @@ def test_output_does_not_depend_on_how_often_it_is_read() -> None:
     assert a.true_angle == b.true_angle
     np.testing.assert_allclose(np.diff(ta), 0.005, rtol=0, atol=1e-9)
     assert np.array_equal(xa, np.rint(xa)) and xa.min() >= -128 and xa.max() <= 127
+
+
+def test_a_long_gap_between_reads_gives_the_same_stream() -> None:
+    """Reads of 1 ms against reads with gaps of 0.6 and 2 s (more ticks than the source's
+    first drives buffer of 256 rows: it grows): the same EMG, wrist and motion capture."""
+    screen = lambda: ScreenView(cursor_rad=None, target_rad=math.radians(-15))  # noqa: E731
+    a, ca = _source(seed=3, screen=screen)
+    b, cb = _source(seed=3, screen=screen)
+    a.start()
+    b.start()
+    ta, xa, ma = _collect(a, ca, [1] * 4000)
+    tb, xb, mb = _collect(b, cb, [16] * 50 + [600, 3, 2000, 597])
+    assert np.array_equal(ta, tb) and np.array_equal(xa, xb)
+    assert ma == mb and a.true_angle == b.true_angle
+
+
+def test_motion_capture_kept_for_a_consumer_is_bounded() -> None:
+    """Nobody drains the motion capture in a session (the runtime reads only
+    ``measured_angle``), so the source keeps the latest ``MOCAP_CAPACITY`` samples and
+    counts the older ones as dropped, instead of every sample of the session; what it
+    keeps are the very samples a consumer draining at every read gets last."""
+    screen = lambda: ScreenView(cursor_rad=0.0, target_rad=math.radians(10))  # noqa: E731
+    kept, ck = _source(seed=4, screen=screen)
+    drained, cd = _source(seed=4, screen=screen)
+    kept.start()
+    drained.start()
+    every: list[tuple[float, float, float]] = []
+    n_ticks = 1000 * (MOCAP_CAPACITY // 100 + 5)  # 100 Hz: about 500 samples past it
+    for k in range(16, n_ticks + 1, 16):
+        ck.t = cd.t = k * 0.001
+        kept.read()
+        drained.read()
+        every += drained.drain_mocap()
+    late = kept.drain_mocap()
+    assert len(late) == MOCAP_CAPACITY and late == every[-MOCAP_CAPACITY:]
+    assert kept.mocap_dropped == len(every) - MOCAP_CAPACITY > 400
+    assert drained.mocap_dropped == 0
+    assert kept.drain_mocap() == []
+    ck.t = cd.t = (n_ticks + 100) * 0.001
+    kept.read()
+    drained.read()
+    assert kept.drain_mocap() == drained.drain_mocap() and kept.measured_angle is not None
+
+
+def test_a_small_motion_capture_bound() -> None:
+    clock = Clock()
+    ind = make_individual(get_profile("able"), 0)
+    src = VirtualParticipantSource(ind, None, clock=clock, mocap_capacity=5)
+    ref = VirtualParticipantSource(ind, None, clock=clock)
+    src.start()
+    ref.start()
+    clock.t = 0.1  # samples at 0, 10, .., 100 ms: 11
+    src.read()
+    ref.read()
+    assert src.drain_mocap() == ref.drain_mocap()[-5:] and src.mocap_dropped == 6
+    with pytest.raises(ValueError, match="mocap_capacity"):
+        VirtualParticipantSource(ind, None, clock=clock, mocap_capacity=0)
 
 
 def test_reaching_a_flexion_target_shows_on_the_flexor_channel() -> None:
