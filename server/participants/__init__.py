@@ -49,7 +49,8 @@ from ._profile import (
 )
 from ._profiles import PROFILES, get_profile
 from ._schedule import RepSpan, Timeline, acquisition_timeline
-from ._source import PAPER_CONTACT_RAD, ScreenFn, ScreenView, VirtualParticipantSource
+from ._screen import ScreenFn, ScreenView
+from ._source import PAPER_CONTACT_RAD, VirtualParticipantSource
 from ._strategy import ADAPTS_IMPEDANCE, KEEPS_LOW, STRATEGIES, ReachingStrategy, get_strategy
 
 _SOURCE_SETTINGS = (

@@ -151,17 +151,19 @@ def participant_read(
     then, unless ``emg_now_s`` is NaN, the EMG due by ``emg_now_s``
     (``tick_emg_into`` on ``F`` .. ``xout``, ``TickEmgSynth.kernel_args``).
 
-    Returns the number of EMG samples written (>= 0), or minus a status where Python
-    must act and call again: ``STATUS_BODY_NOISE`` .. ``STATUS_ROOM`` (the ticks; those
-    before it are stepped) or ``STATUS_EMG + s`` (``tick_emg_into``'s status s, every
-    tick stepped)."""
+    Returns 2 n + m >= 0 for n EMG samples written and m = 1 if a motion-capture sample
+    was taken (the latest in ``V[V_MEAS_*]``), or minus a status where Python must act
+    and call again: ``STATUS_BODY_NOISE`` .. ``STATUS_ROOM`` (the ticks; those before it
+    are stepped) or ``STATUS_EMG + s`` (``tick_emg_into``'s status s, every tick
+    stepped)."""
     k = cnt[C_K]
+    took = 0  # 1: a motion-capture sample was taken
     if k < n_due:
         pending = tick_emg_pending(C)
         if pending + n_due - k > drives.shape[0]:
             return -STATUS_ROOM
         cnt[C_REC] = pending
-        done, status, _ = reach_run(
+        done, status, n_mocap = reach_run(
             k, n_due - k, cursor, target, V, SP, PS, PI, ring, zbuf, S, bring, P, Z,
             mnoise, cnt, drives, mring,
         )  # fmt: skip
@@ -169,12 +171,14 @@ def participant_read(
         tick_emg_set_pending(C, cnt[C_REC])
         if status != STATUS_DONE:
             return -status
+        if n_mocap:
+            took = 1
     if emg_now_s != emg_now_s:
-        return 0
+        return took
     r = tick_emg_into(emg_now_s, F, C, drives, z, sos, zi, mix, mix2, forms, tout, xout)
     if r < 0:
         return r - STATUS_EMG
-    return r
+    return 2 * r + took
 
 
 @njit(cache=True, nogil=True)

@@ -4,27 +4,25 @@
 each tick it looks at the screen (``screen()``, called once per read), decides
 (reaching policy, or cue follower while a cue is shown), steps its body, and
 samples its wrist with the virtual motion capture; then it returns the raw EMG
-samples due (``TickEmgSynth``: those of ``synthesize_emg_stream``, Myo-like, in one
-compiled call). While no cue is shown (the trial blocks) a read's ticks are one
-compiled call (``_reach_kernel``) on the policy's array state (``_policy_compiled``),
+samples due (``TickEmgSynth``: those of ``synthesize_emg_stream``, Myo-like). While
+no cue is shown (the trial blocks) a read, its ticks and its EMG, is one compiled call
+(``_reach_kernel.participant_read``) on the policy's array state (``_policy_compiled``),
 with the numbers of the readable :class:`ReachingPolicy`; the cue follower steps in
-Python. The data depend only on the
-tick grid and what the screen showed, never on how often ``read`` is called
-(beyond the screen being sampled at the reads).
+Python. The data depend only on the tick grid and what the screen showed, never on how
+often ``read`` is called (beyond the screen being sampled at the reads).
 
 The screen callable returns a :class:`ScreenView`, or a pair ``(cursor_rad,
 target_rad)`` (either may be None). ``true_angle`` is the wrist itself (an
 "ideal decoder"); ``measured_angle`` the latest motion-capture sample (None for
 a profile whose angle source is the cue: there is no wrist to measure);
-``drain_mocap()`` returns the motion-capture samples since the last call.
+``drain_mocap()`` returns the motion-capture samples since the last call (the latest
+``mocap_capacity``: the runtime never drains them, so the source must not keep a
+session's worth).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
@@ -37,6 +35,7 @@ from server.acquisition import (
     default_channel_names,
 )
 
+from . import _reach_kernel as rk
 from ._body import VirtualBody
 from ._individual import (
     STREAM_EMG,
@@ -51,35 +50,8 @@ from ._individual import (
 from ._live_follow import CueFollower
 from ._mocap import VirtualMocap
 from ._policy_compiled import CompiledPolicy
-from ._reach_kernel import (
-    C_BODY_K,
-    C_BODY_ZI,
-    C_K,
-    C_MOCAP_I,
-    C_MOCAP_J,
-    C_MOCAP_K,
-    C_RING_DROP,
-    C_RING_HEAD,
-    C_RING_LEN,
-    N_CNT,
-    N_V,
-    STATUS_BODY_NOISE,
-    STATUS_EMG,
-    STATUS_MOCAP_NOISE,
-    STATUS_NORMALS,
-    STATUS_RING,
-    V_DT,
-    V_LEAD,
-    V_MEAS_FE,
-    V_MEAS_SHOWN,
-    V_MEAS_URD,
-    V_MOCAP_FS_DT,
-    V_MOCAP_LEAK,
-    V_MOCAP_SD,
-    V_T0,
-    participant_read,
-    ring_push,
-)
+from ._reach_kernel import V_MEAS_FE, V_MEAS_URD, participant_read
+from ._screen import ScreenFn, ScreenView, as_view
 from ._strategy import KEEPS_LOW, ReachingStrategy
 
 PAPER_CONTACT_RAD = math.radians(1.4)  # (8 + 6) dp at 10 px/deg (protocols/paper.toml)
@@ -88,32 +60,6 @@ PAPER_CONTACT_RAD = math.radians(1.4)  # (8 + 6) dp at 10 px/deg (protocols/pape
 # keep them all; a consumer that drains at least this often loses none.
 MOCAP_CAPACITY = 4096
 _NAN = math.nan
-
-
-@dataclass(frozen=True, slots=True)
-class ScreenView:
-    """What the participant's screen shows: cursor and target [rad] (None: not shown), the
-    acquisition cue (fe, urd) [rad] and its co-contraction instruction, if any."""
-
-    cursor_rad: float | None = None
-    target_rad: float | None = None
-    cue_rad: tuple[float, float] | None = None
-    instruction: str | None = None
-
-
-ScreenFn = Callable[[], "ScreenView | tuple[float | None, float | None] | None"]
-_View = tuple[float | None, float | None, tuple[float, float] | None, str | None]
-_BLANK: _View = (None, None, None, None)
-
-
-def _as_view(v: Any) -> _View:
-    """(cursor, target, cue, instruction) of what ``screen()`` returned."""
-    if v is None:
-        return _BLANK
-    if isinstance(v, ScreenView):
-        return v.cursor_rad, v.target_rad, v.cue_rad, v.instruction
-    cursor, target = v
-    return cursor, target, None, None
 
 
 def _room(buf: np.ndarray, used: int, n: int) -> np.ndarray:
@@ -161,6 +107,7 @@ class VirtualParticipantSource(EmgSource):
         self._q_int = self.start_rad
         self._following = False
         self._reached = False  # the intended angle is the compiled policy's (_run)
+        self._measured: tuple[float, float] | None = None
         self._no_wrist = participant.angle_source == "cue"  # no wrist to measure
         self._ready = False  # policy, follower and body exist from start() on
 
@@ -238,11 +185,11 @@ class VirtualParticipantSource(EmgSource):
         self._drives = np.zeros((256, 2))
         self._mocap = VirtualMocap(ind, participant_rng(seed, prof, STREAM_MOCAP))
         self._mocap_j, self._mocap_k = 0, 0  # next motion-capture sample and its tick
-        self._V = np.zeros(N_V)  # the compiled read's scalars (_reach_kernel)
-        self._V[V_T0], self._V[V_DT], self._V[V_LEAD] = self._t0, self.dt_s, self._lead
-        self._V[V_MOCAP_FS_DT] = ind.mocap_fs_hz * self.dt_s
-        self._V[V_MOCAP_SD], self._V[V_MOCAP_LEAK] = ind.mocap_noise_rad, ind.urd_leak
-        self._cnt = np.zeros(N_CNT, dtype=np.int64)
+        self._V = np.zeros(rk.N_V)  # the compiled read's scalars (_reach_kernel)
+        self._V[rk.V_T0], self._V[rk.V_DT], self._V[rk.V_LEAD] = self._t0, self.dt_s, self._lead
+        self._V[rk.V_MOCAP_FS_DT] = ind.mocap_fs_hz * self.dt_s
+        self._V[rk.V_MOCAP_SD], self._V[rk.V_MOCAP_LEAK] = ind.mocap_noise_rad, ind.urd_leak
+        self._cnt = np.zeros(rk.N_CNT, dtype=np.int64)
         # While _in_kernel, cnt holds the body's step and noise row, the motion capture's
         # samples taken, next tick and noise row (the compiled reads own them); Python's
         # copies are brought up to date before Python steps (_sync_counters).
@@ -252,6 +199,7 @@ class VirtualParticipantSource(EmgSource):
         # latest mocap_capacity (cnt: first row, rows held, rows dropped)
         self._mring = np.zeros((self.mocap_capacity, 3))
         self._reached = False
+        self._measured = None
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
         self._kernel_args()
         self._ready = True
@@ -272,12 +220,7 @@ class VirtualParticipantSource(EmgSource):
     @property
     def measured_angle(self) -> tuple[float, float] | None:
         """Latest motion-capture sample (FE, URD) [rad]; None without a wrist to measure."""
-        if self._no_wrist or not self._ready:
-            return None
-        V = self._V
-        if not V[V_MEAS_SHOWN]:
-            return None
-        return float(V[V_MEAS_FE]), float(V[V_MEAS_URD])
+        return None if self._no_wrist else self._measured
 
     @property
     def intended_angle(self) -> float:
@@ -302,15 +245,15 @@ class VirtualParticipantSource(EmgSource):
         if not self._ready:
             return []
         cnt, ring = self._cnt, self._mring
-        head, n = int(cnt[C_RING_HEAD]), int(cnt[C_RING_LEN])
+        head, n = int(cnt[rk.C_RING_HEAD]), int(cnt[rk.C_RING_LEN])
         rows = ring[(head + np.arange(n)) % ring.shape[0]].tolist()
-        cnt[C_RING_HEAD], cnt[C_RING_LEN] = 0, 0
+        cnt[rk.C_RING_HEAD], cnt[rk.C_RING_LEN] = 0, 0
         return [(r[0], r[1], r[2]) for r in rows]
 
     @property
     def mocap_dropped(self) -> int:
         """Motion-capture samples dropped undrained (the ring of ``mocap_capacity`` full)."""
-        return int(self._cnt[C_RING_DROP]) if self._ready else 0
+        return int(self._cnt[rk.C_RING_DROP]) if self._ready else 0
 
     def _kernel_args(self) -> None:
         """``participant_read``'s arrays, taken again whenever one of them is replaced."""
@@ -324,9 +267,9 @@ class VirtualParticipantSource(EmgSource):
     def _enter_kernel(self) -> None:
         """Hand the body's and the motion capture's counters to the compiled reads."""
         cnt, body = self._cnt, self._body
-        cnt[C_BODY_K], cnt[C_BODY_ZI] = body.steps, body.noise_row
-        cnt[C_MOCAP_J], cnt[C_MOCAP_K] = self._mocap_j, self._mocap_k
-        cnt[C_MOCAP_I] = self._mocap.index
+        cnt[rk.C_BODY_K], cnt[rk.C_BODY_ZI] = body.steps, body.noise_row
+        cnt[rk.C_MOCAP_J], cnt[rk.C_MOCAP_K] = self._mocap_j, self._mocap_k
+        cnt[rk.C_MOCAP_I] = self._mocap.index
         self._karr = body.kernel_arrays()  # Python's steps may have drawn a new block
         self._in_kernel = True
         self._kernel_args()
@@ -336,9 +279,9 @@ class VirtualParticipantSource(EmgSource):
         compiled reads), before Python steps or draws."""
         if self._in_kernel:
             cnt, body = self._cnt, self._body
-            body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
-            self._mocap_j, self._mocap_k = int(cnt[C_MOCAP_J]), int(cnt[C_MOCAP_K])
-            self._mocap.index = int(cnt[C_MOCAP_I])
+            body.stepped(int(cnt[rk.C_BODY_K]) - body.steps, int(cnt[rk.C_BODY_ZI]))
+            self._mocap_j, self._mocap_k = int(cnt[rk.C_MOCAP_J]), int(cnt[rk.C_MOCAP_K])
+            self._mocap.index = int(cnt[rk.C_MOCAP_I])
             self._in_kernel = False
 
     def _follow(self, n_due: int, cue: tuple[float, float], instruction: str | None) -> None:
@@ -367,14 +310,15 @@ class VirtualParticipantSource(EmgSource):
             r += 1
         emg.n_drives = r
         self._k = n_due
-        self._cnt[C_K] = n_due
+        self._cnt[rk.C_K] = n_due
         self._kernel_args()
 
     def _measure(self, t_s: float) -> None:
         fe, urd = self._mocap.measure(self._body.q, self._body.q_urd)
         V = self._V
-        V[V_MEAS_FE], V[V_MEAS_URD], V[V_MEAS_SHOWN] = fe, urd, 1.0
-        ring_push(self._mring, self._cnt, t_s, fe, urd)
+        V[V_MEAS_FE], V[V_MEAS_URD], V[rk.V_MEAS_SHOWN] = fe, urd, 1.0
+        self._measured = (fe, urd)
+        rk.ring_push(self._mring, self._cnt, t_s, fe, urd)
 
     def advance(self, now_s: float) -> None:
         """Step the participant through every tick at or before ``now_s`` (no EMG)."""
@@ -395,9 +339,11 @@ class VirtualParticipantSource(EmgSource):
         n_due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) + 1
         cursor = target = _NAN  # NaN: not shown
         if n_due > self._k:
-            cur, tgt, cue, instruction = _as_view(
-                self._screen() if self._screen is not None else None
-            )
+            v = self._screen() if self._screen is not None else None
+            if type(v) is ScreenView and v.cue_rad is None:  # the engine's trial screens
+                cur, tgt, cue = v.cursor_rad, v.target_rad, None
+            else:
+                cur, tgt, cue, instruction = as_view(v)
             if cue is not None:
                 self._follow(n_due, cue, instruction)
             else:
@@ -415,47 +361,60 @@ class VirtualParticipantSource(EmgSource):
             return self._empty_chunk
         emg_now_s = now_s if emg else _NAN
         try:
-            while True:
-                r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
-                if r >= 0:
-                    break
-                out = self._handle(-r, now_s, n_due)
-                if out is not None:  # the EMG's numpy path
-                    self._k = max(self._k, n_due)
-                    return EmgChunk.trusted(*out) if out[0].shape[0] else self._empty_chunk
+            r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
+            if r < 0:  # Python's part first: a refill, a larger buffer, the warm-up
+                self._measured_from_kernel()  # of the ticks before the status
+                while r < 0:
+                    out = self._handle(-r, now_s, n_due)
+                    if out is not None:  # the EMG's numpy path
+                        self._k = max(self._k, n_due)
+                        self._measured_from_kernel()
+                        return EmgChunk.trusted(*out) if out[0].shape[0] else self._empty_chunk
+                    r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
+                self._measured_from_kernel()
         except BaseException:
-            self._k = int(self._cnt[C_K])  # the ticks stepped before the error
+            self._k = int(self._cnt[rk.C_K])  # the ticks stepped before the error
+            self._measured_from_kernel()
             raise
         if n_due > self._k:
             self._k = n_due
-        if not r:
+        if r & 1:  # a motion-capture sample was taken
+            V = self._V
+            self._measured = (float(V[V_MEAS_FE]), float(V[V_MEAS_URD]))
+        if r < 2:
             return self._empty_chunk
-        return EmgChunk.trusted(*self._emg.take(r))
+        return EmgChunk.trusted(*self._emg.take(r >> 1))
+
+    def _measured_from_kernel(self) -> None:
+        """The latest motion-capture sample as the compiled read left it."""
+        V = self._V
+        if V[rk.V_MEAS_SHOWN]:
+            self._measured = (float(V[V_MEAS_FE]), float(V[V_MEAS_URD]))
 
     def _handle(
         self, status: int, now_s: float, n_due: int
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """Python's part of a ``participant_read`` status: a refill, a larger buffer, or
         the EMG's (its numpy path's samples, returned)."""
-        if status >= STATUS_EMG:
-            out = self._emg.handle(status - STATUS_EMG, now_s, self._drives)
+        if status >= rk.STATUS_EMG:
+            out = self._emg.handle(status - rk.STATUS_EMG, now_s, self._drives)
             if out is None:
                 self._kernel_args()
             return out
         cnt, body = self._cnt, self._body
-        if status == STATUS_BODY_NOISE:  # where VirtualBody.step draws its next block
-            body.stepped(int(cnt[C_BODY_K]) - body.steps, int(cnt[C_BODY_ZI]))
+        if status == rk.STATUS_BODY_NOISE:  # where VirtualBody.step draws its next block
+            body.stepped(int(cnt[rk.C_BODY_K]) - body.steps, int(cnt[rk.C_BODY_ZI]))
             body.refill_noise()
-            cnt[C_BODY_ZI] = body.noise_row
+            cnt[rk.C_BODY_ZI] = body.noise_row
             self._karr = body.kernel_arrays()
-        elif status == STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
+        elif status == rk.STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
             self._mocap.refill()
-            cnt[C_MOCAP_I] = self._mocap.index
-        elif status == STATUS_NORMALS:
+            cnt[rk.C_MOCAP_I] = self._mocap.index
+        elif status == rk.STATUS_NORMALS:
             self.policy.refill_normals()
-        elif status == STATUS_RING:
+        elif status == rk.STATUS_RING:
             self.policy.grow_history()
         else:  # STATUS_ROOM: the drives of the ticks left do not fit
-            self._drives = _room(self._drives, self._emg.n_drives, n_due - int(cnt[C_K]))
+            self._drives = _room(self._drives, self._emg.n_drives, n_due - int(cnt[rk.C_K]))
         self._kernel_args()
         return None
