@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from server.acquisition import SourceStateError
+from server.acquisition import SourceStateError, TickEmgSynth
+from server.acquisition._synth_stream import MAX_FUSED_SAMPLES
 from server.features import FeatureConfig, features_batch
 from server.participants import (
     ProfileError,
@@ -19,6 +21,7 @@ from server.participants import (
     make_individual,
     make_virtual_source,
 )
+from server.participants import _source as source_module
 from server.participants._source import MOCAP_CAPACITY
 from server.runtime._sources import make_source
 
@@ -100,6 +103,25 @@ def test_a_long_gap_between_reads_gives_the_same_stream() -> None:
     tb, xb, mb = _collect(b, cb, [16] * 50 + [600, 3, 2000, 597])
     assert np.array_equal(ta, tb) and np.array_equal(xa, xb)
     assert ma == mb and a.true_angle == b.true_angle
+
+
+def test_the_emg_numpy_path_gives_the_same_reads(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without a verified fused mixing form (another BLAS) a read's EMG takes
+    ``TickEmgSynth``'s numpy path after the compiled ticks: the same samples, wrist and
+    latest motion-capture sample as the fused read."""
+    screen = lambda: ScreenView(cursor_rad=0.01, target_rad=math.radians(25))  # noqa: E731
+    a, ca = _source(seed=5, screen=screen)
+    a.start()
+    ta, xa, ma = _collect(a, ca, [16] * 300)
+    numpy_only = np.full(MAX_FUSED_SAMPLES + 1, -1, dtype=np.int64)
+    monkeypatch.setattr(source_module, "TickEmgSynth", partial(TickEmgSynth, forms=numpy_only))
+    b, cb = _source(seed=5, screen=screen)
+    b.start()
+    assert np.array_equal(b._emg.kernel_args()[7], numpy_only)  # the numpy path it is
+    tb, xb, mb = _collect(b, cb, [16] * 300)
+    assert np.array_equal(ta, tb) and np.array_equal(xa, xb) and ta.shape[0] > 900
+    assert ma == mb and a.true_angle == b.true_angle
+    assert a.measured_angle == b.measured_angle is not None
 
 
 def test_motion_capture_kept_for_a_consumer_is_bounded() -> None:
