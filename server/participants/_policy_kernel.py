@@ -153,19 +153,28 @@ def _settled(SP: np.ndarray, PI: np.ndarray, ring: np.ndarray) -> bool:
     head, last = PI[PI_HEAD], PI[PI_MID] - 1
     if ring[last % cap, R_T] - ring[head % cap, R_T] < SP[SP_SETTLE_WIN] - 1e-9:
         return False
-    for i in range(head, last + 1):
-        if ring[i % cap, R_CURSOR_SHOWN] == 0.0:
-            return False  # the cursor was hidden within the window
+    # One pass instead of the reference's two (hidden anywhere, then the range): both
+    # only ever answer False early, and the range can only grow as rows are added
+    # (hi only up, lo only down, and rounding is monotone), so stopping as soon as it
+    # exceeds the limit gives the same answer.
     # Python's max()/min() of a list: start at the first, take a later one only if it
     # compares greater/less (so even a NaN goes the way it goes there).
+    limit = SP[SP_SETTLE_SPEED] * SP[SP_SETTLE_WIN]
+    if ring[head % cap, R_CURSOR_SHOWN] == 0.0:
+        return False  # the cursor was hidden within the window
     hi = lo = ring[head % cap, R_CURSOR]
     for i in range(head + 1, last + 1):
-        c = ring[i % cap, R_CURSOR]
+        r = i % cap
+        if ring[r, R_CURSOR_SHOWN] == 0.0:
+            return False
+        c = ring[r, R_CURSOR]
         if c > hi:
             hi = c
         if c < lo:
             lo = c
-    return bool(hi - lo <= SP[SP_SETTLE_SPEED] * SP[SP_SETTLE_WIN])
+        if hi - lo > limit:
+            return False
+    return bool(hi - lo <= limit)
 
 
 @register_jitable
