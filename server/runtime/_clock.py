@@ -67,6 +67,12 @@ class FakeClock:
             self._t += dt_s
 
     def sleep_until(self, t_s: float) -> None:
+        if self._jitter_s > 0:
+            with self._lock:
+                late = float(self._rng.uniform(0.0, self._jitter_s))
+                self._t = max(self._t, t_s + late)
+            return
+        t = t_s + 0.0  # what max(now, t_s + 0.0) stored before: a float, -0.0 as 0.0
         with self._lock:
-            late = float(self._rng.uniform(0.0, self._jitter_s)) if self._jitter_s > 0 else 0.0
-            self._t = max(self._t, t_s + late)
+            if t > self._t:
+                self._t = t

@@ -117,17 +117,24 @@ class LoopRunner:
         # histograms in place, so the bound methods stay theirs).
         stopped, sleep_until, clock_now = self._stop.is_set, clock.sleep_until, clock.now
         add_compute, add_lateness = self.compute.add, self.lateness.add
+        half_T = 0.5 * T
         while not stopped() and (n_ticks is None or done < n_ticks):
             deadline = t0 + k * T
             sleep_until(deadline)
             now = clock_now()
             lateness = now - deadline
-            # Deadlines that passed entirely while we slept too long are skipped.
-            j = max(k, math.floor((now - t0) / T + 1e-9))
-            if j > k:
-                self.missed_deadlines += j - k
-                self.recent_misses.append((now, lateness, j - k))
-            info = TickInfo(j, t0 + j * T, now, j - prev)
+            if lateness < half_T:
+                # Woken within half a period: no deadline was skipped (the formula below
+                # gives k too; see skipped_to and its test).
+                info = TickInfo(k, deadline, now, k - prev)
+                j = k
+            else:
+                # Deadlines that passed entirely while we slept too long are skipped.
+                j = skipped_to(k, now, t0, T)
+                if j > k:
+                    self.missed_deadlines += j - k
+                    self.recent_misses.append((now, lateness, j - k))
+                info = TickInfo(j, t0 + j * T, now, j - prev)
             try:
                 self._tick_fn(info)
             except Exception as exc:  # a faulty tick never stops the loop
@@ -224,6 +231,14 @@ class LoopRunner:
         self.ticks = self.missed_deadlines = self.overruns = self.tick_errors = 0
         self.recent_overruns.clear()
         self.recent_misses.clear()
+
+
+def skipped_to(k: int, now_s: float, t0_s: float, period_s: float) -> int:
+    """The deadline index a tick woken at ``now_s`` runs as: ``k``, or the last deadline
+    already passed when the wake-up was more than a period late (those between are
+    skipped). A wake-up less than half a period late always gives ``k``: the loop then
+    skips this call (the rounding of ``now_s - t0_s`` is far below half a period)."""
+    return max(k, math.floor((now_s - t0_s) / period_s + 1e-9))
 
 
 def try_realtime(priority: int) -> str:

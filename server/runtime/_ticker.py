@@ -55,7 +55,8 @@ class Ticker:
         self._next_scene_s = -math.inf
         self.seq = 0
         self.last_frame: StateFrame | None = None
-        self._offsets: dict[int, np.ndarray] = {}  # n_steps -> (n,) step offsets, cached
+        # n_steps -> ((n,) step offsets from the tick's time, the first of them as a float)
+        self._offsets: dict[int, tuple[np.ndarray, float]] = {}
         # (t_s, front end s, activity s, flush+publish s, phase, steps) of ticks > 1 ms
         self.slow_ticks: deque[tuple[float, float, float, float, str, int]] = deque(maxlen=64)
 
@@ -64,11 +65,25 @@ class Ticker:
         self._next_frame_s = self._next_scene_s = -math.inf
         self.last_frame = None
 
-    def _step_times(self, t_s: float, n: int) -> np.ndarray:
-        off = self._offsets.get(n)
-        if off is None:
-            off = self._offsets[n] = -self.step_s * np.arange(n - 1, -1, -1, dtype=np.float64)
-        return t_s + off
+    def _offsets_of(self, n: int) -> tuple[np.ndarray, float]:
+        off = -self.step_s * np.arange(n - 1, -1, -1, dtype=np.float64)
+        self._offsets[n] = entry = (off, float(off[0]))
+        return entry
+
+    def steps_after(self, t_s: float, n: int, t_sim_s: float) -> np.ndarray:
+        """(m,) times [s] of the ``n`` 1 ms steps of a tick at ``t_s`` (the last one at
+        ``t_s``) that lie after ``t_sim_s``: a step already simulated (or a command's
+        time) is never simulated again. ``m <= n``; the last time, if any, is ``t_s``.
+
+        The first step's time is compared as a float (``t_s + off[0]`` is the same IEEE
+        sum numpy computes); the array is filtered only when that step is not new.
+        ``tests/runtime/test_ticker.py`` holds the array-first version as the reference.
+        """
+        off, first = self._offsets.get(n) or self._offsets_of(n)
+        steps: np.ndarray = t_s + off
+        if t_s + first <= t_sim_s:
+            steps = steps[steps > t_sim_s + 1e-9]
+        return steps
 
     def tick(self, runner: SessionRunner, info: TickInfo) -> None:
         c0 = perf_counter()
@@ -99,19 +114,11 @@ class Ticker:
                     s.faults.record("features", t, f"{type(exc).__name__}: {exc}")
                 s.store_features(fe_out.row_t_s, rows_raw, rows_norm)  # type: ignore[union-attr]
         c1 = perf_counter()
-        steps = self._step_times(t, periods * self.steps_per_tick)
-        if steps[0] <= s.t_sim_s:  # never simulate a time already simulated (or a command's)
-            steps = steps[steps > s.t_sim_s + 1e-9]
+        steps = self.steps_after(t, periods * self.steps_per_tick, s.t_sim_s)
         if steps.shape[0]:
-            s.t_sim_s = float(steps[-1])
-        ctx = TickContext(
-            t_s=t,
-            step_t_s=steps,
-            rows_raw=rows_raw,
-            rows_norm=rows_norm,
-            fe=fe_out,
-            session=s,
-        )
+            # The last step is at t: t + (-0.0) is t itself, bit for bit.
+            s.t_sim_s = t
+        ctx = TickContext(t, steps, rows_raw, rows_norm, fe_out, s)
         try:
             runner.on_tick(ctx)
             s.screen = runner.screen()  # read by a virtual participant's source
