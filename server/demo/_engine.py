@@ -43,7 +43,9 @@ class _Events:
             self.on_event(payload)
 
 
-HEADLESS_PUBLISH_HZ = 1.0  # state frames per simulated second (the last one stays readable)
+# The configured frame rates (stored with the session's runtime settings); the ticker
+# builds frames on demand only, see HeadlessEngine.
+HEADLESS_PUBLISH_HZ = 1.0
 # Session time between hand-offs to storage [s]: at >= 50x real time 0.5 s of session
 # time is < 10 ms of wall time, within the live engine's ~100 ms crash budget.
 HEADLESS_FLUSH_S = 0.5
@@ -84,6 +86,9 @@ class HeadlessEngine:
             dataset_builder=lambda session: dataset,
             external_dataset=True,
         )
+        # Nobody subscribes: state frames only when a snapshot asks (the engine has no
+        # scene); at one per simulated second they still took ~1 % of the loop.
+        self.engine.ticker.frames_on_demand()
         self.tick_hz = float(tick_hz)
 
     def cmd(self, role: Role = Role.CLINICIAN, *, ok: bool = True, **data: Any) -> CommandResult:

@@ -55,10 +55,32 @@ class Ticker:
         self._next_scene_s = -math.inf
         self.seq = 0
         self.last_frame: StateFrame | None = None
+        # No page watches (a headless engine): no frame per frame period; a snapshot
+        # builds the current one (latest_frame). See frames_on_demand().
+        self.on_demand = False
         # n_steps -> ((n,) step offsets from the tick's time, the first of them as a float)
         self._offsets: dict[int, tuple[np.ndarray, float]] = {}
         # (t_s, front end s, activity s, flush+publish s, phase, steps) of ticks > 1 ms
         self.slow_ticks: deque[tuple[float, float, float, float, str, int]] = deque(maxlen=64)
+
+    def frames_on_demand(self) -> None:
+        """Build state frames only when asked (``latest_frame``), not every frame period:
+        for an engine nobody subscribes to. A frame reads the state and changes nothing,
+        so the session runs the same; one frame cost ~100 µs (pydantic), 1.5 µs per tick
+        even at one frame a simulated second. Refused with a scene: it follows the
+        frames."""
+        if self._offer_scene is not None:
+            raise ValueError("frames on demand: the scene is updated from the published frames")
+        self.on_demand = True
+
+    def latest_frame(self, runner: SessionRunner) -> StateFrame | None:
+        """The newest state frame (for a snapshot): the last published one, or on demand
+        a frame built now at the last simulated step's time. Under the engine lock."""
+        if not self.on_demand:
+            return self.last_frame
+        self.seq += 1
+        self.last_frame = self.frame(runner, runner.session.t_sim_s)
+        return self.last_frame
 
     def reset(self) -> None:
         """Forget the frame schedule (a session was opened: its time base differs)."""
@@ -126,7 +148,7 @@ class Ticker:
             s.faults.record("activity", t, f"{type(exc).__name__}: {exc}")
         c2 = perf_counter()
         s.maybe_flush(t)
-        if t >= self._next_frame_s:
+        if t >= self._next_frame_s and not self.on_demand:
             self._next_frame_s = _next_slot(self._next_frame_s, self.frame_period_s, t)
             self._publish_frame(runner, t)
         if self._offer_scene is not None and t >= self._next_scene_s:

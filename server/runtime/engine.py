@@ -381,8 +381,9 @@ class Engine:
                 session_id is not None and runner.session.session_id != session_id
             ):
                 return closed_snapshot(session_id, loop, self.health.latest)
+            state = self.ticker.latest_frame(runner)
             return open_snapshot(
-                runner, state=self.ticker.last_frame, loop=loop, health=self.health.latest,
+                runner, state=state, loop=loop, health=self.health.latest,
                 faults=self.faults, publish=dict(self.pump.counters()),
             )  # fmt: skip
 
