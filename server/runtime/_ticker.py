@@ -55,20 +55,57 @@ class Ticker:
         self._next_scene_s = -math.inf
         self.seq = 0
         self.last_frame: StateFrame | None = None
-        self._offsets: dict[int, np.ndarray] = {}  # n_steps -> (n,) step offsets, cached
+        # No page watches (a headless engine): no frame per frame period; a snapshot
+        # builds the current one (latest_frame). See frames_on_demand().
+        self.on_demand = False
+        # n_steps -> ((n,) step offsets from the tick's time, the first of them as a float)
+        self._offsets: dict[int, tuple[np.ndarray, float]] = {}
         # (t_s, front end s, activity s, flush+publish s, phase, steps) of ticks > 1 ms
         self.slow_ticks: deque[tuple[float, float, float, float, str, int]] = deque(maxlen=64)
+
+    def frames_on_demand(self) -> None:
+        """Build state frames only when asked (``latest_frame``), not every frame period:
+        for an engine nobody subscribes to. A frame reads the state and changes nothing,
+        so the session runs the same; one frame cost ~100 µs (pydantic), 1.5 µs per tick
+        even at one frame a simulated second. Refused with a scene: it follows the
+        frames."""
+        if self._offer_scene is not None:
+            raise ValueError("frames on demand: the scene is updated from the published frames")
+        self.on_demand = True
+
+    def latest_frame(self, runner: SessionRunner) -> StateFrame | None:
+        """The newest state frame (for a snapshot): the last published one, or on demand
+        a frame built now at the last simulated step's time. Under the engine lock."""
+        if not self.on_demand:
+            return self.last_frame
+        self.seq += 1
+        self.last_frame = self.frame(runner, runner.session.t_sim_s)
+        return self.last_frame
 
     def reset(self) -> None:
         """Forget the frame schedule (a session was opened: its time base differs)."""
         self._next_frame_s = self._next_scene_s = -math.inf
         self.last_frame = None
 
-    def _step_times(self, t_s: float, n: int) -> np.ndarray:
-        off = self._offsets.get(n)
-        if off is None:
-            off = self._offsets[n] = -self.step_s * np.arange(n - 1, -1, -1, dtype=np.float64)
-        return t_s + off
+    def _offsets_of(self, n: int) -> tuple[np.ndarray, float]:
+        off = -self.step_s * np.arange(n - 1, -1, -1, dtype=np.float64)
+        self._offsets[n] = entry = (off, float(off[0]))
+        return entry
+
+    def steps_after(self, t_s: float, n: int, t_sim_s: float) -> np.ndarray:
+        """(m,) times [s] of the ``n`` 1 ms steps of a tick at ``t_s`` (the last one at
+        ``t_s``) that lie after ``t_sim_s``: a step already simulated (or a command's
+        time) is never simulated again. ``m <= n``; the last time, if any, is ``t_s``.
+
+        The first step's time is compared as a float (``t_s + off[0]`` is the same IEEE
+        sum numpy computes); the array is filtered only when that step is not new.
+        ``tests/runtime/test_ticker.py`` holds the array-first version as the reference.
+        """
+        off, first = self._offsets.get(n) or self._offsets_of(n)
+        steps: np.ndarray = t_s + off
+        if t_s + first <= t_sim_s:
+            steps = steps[steps > t_sim_s + 1e-9]
+        return steps
 
     def tick(self, runner: SessionRunner, info: TickInfo) -> None:
         c0 = perf_counter()
@@ -99,19 +136,11 @@ class Ticker:
                     s.faults.record("features", t, f"{type(exc).__name__}: {exc}")
                 s.store_features(fe_out.row_t_s, rows_raw, rows_norm)  # type: ignore[union-attr]
         c1 = perf_counter()
-        steps = self._step_times(t, periods * self.steps_per_tick)
-        if steps[0] <= s.t_sim_s:  # never simulate a time already simulated (or a command's)
-            steps = steps[steps > s.t_sim_s + 1e-9]
+        steps = self.steps_after(t, periods * self.steps_per_tick, s.t_sim_s)
         if steps.shape[0]:
-            s.t_sim_s = float(steps[-1])
-        ctx = TickContext(
-            t_s=t,
-            step_t_s=steps,
-            rows_raw=rows_raw,
-            rows_norm=rows_norm,
-            fe=fe_out,
-            session=s,
-        )
+            # The last step is at t: t + (-0.0) is t itself, bit for bit.
+            s.t_sim_s = t
+        ctx = TickContext(t, steps, rows_raw, rows_norm, fe_out, s)
         try:
             runner.on_tick(ctx)
             s.screen = runner.screen()  # read by a virtual participant's source
@@ -119,7 +148,7 @@ class Ticker:
             s.faults.record("activity", t, f"{type(exc).__name__}: {exc}")
         c2 = perf_counter()
         s.maybe_flush(t)
-        if t >= self._next_frame_s:
+        if t >= self._next_frame_s and not self.on_demand:
             self._next_frame_s = _next_slot(self._next_frame_s, self.frame_period_s, t)
             self._publish_frame(runner, t)
         if self._offer_scene is not None and t >= self._next_scene_s:
