@@ -56,7 +56,11 @@ class MController:
             model.lim,
             model.options(),
         )
-        self._c = (eq.derive(model.p[0]), eq.derive(model.p[1]))
+        # The MTUs' derived constants (``eq.derive``'s tuples, indices C_*) as two arrays:
+        # the kernel reads them by index either way, the same numbers, but a call's
+        # argument check costs about 2 µs per 25-tuple and ~0.2 µs per array.
+        self._c0 = np.array(eq.derive(model.p[0]), dtype=np.float64)
+        self._c1 = np.array(eq.derive(model.p[1]), dtype=np.float64)
         self.state = np.zeros(N_STATE)
         self.last = np.zeros(N_OUT)  # signals of the last step (layout O_*)
         self._delay = np.zeros((2, model.delay_steps))
@@ -82,7 +86,7 @@ class MController:
 
     def step(self, tau_ext_nm: float) -> StepSignals:
         p, geom, act, joint, lim, opts = self._args
-        step_m(self.state, float(tau_ext_nm), self._c[0], self._c[1], p, geom, act, joint, lim,
+        step_m(self.state, float(tau_ext_nm), self._c0, self._c1, p, geom, act, joint, lim,
                opts, self._delay, self.last)  # fmt: skip
         return self._signals()
 
@@ -101,7 +105,7 @@ class MController:
         same steps as ``n`` calls of ``step``. Returns (k steps, status, the last
         step's signals or None when none ran)."""
         p, geom, act, joint, lim, opts = self._args
-        k, status = run_m_stretch(self.state, self._c[0], self._c[1], p, geom, act, joint, lim,
+        k, status = run_m_stretch(self.state, self._c0, self._c1, p, geom, act, joint, lim,
                                   opts, self._delay, self.last, n, q_f_prev_rad, watch, field,
                                   rows, template, cols)  # fmt: skip
         return k, status, self._signals() if k else None
