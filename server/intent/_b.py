@@ -13,11 +13,12 @@ import functools
 import math
 from dataclasses import dataclass, fields
 from itertools import chain
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from server.control import FilteredDerivative, PdGains, pd_torque_nm
+from server.control import FilteredDerivative, PdGains, filtered_derivative_step, pd_torque_nm
 from server.dynamics import JointCoefficients, gravity_torque_nm, plant_step_scalar
 
 from ._b_stretch import (
@@ -32,6 +33,7 @@ from ._b_stretch import (
     run_b_stretch,
 )
 from ._mlp import MlpWeights
+from ._mlp_one import MlpOne
 from ._signals import StepSignals, step_signals
 
 
@@ -107,6 +109,58 @@ def b_on_features(state: BState, row_norm: NDArray[np.float64], model: BModel) -
     return BState(q_r, float(dq_r), state.q_f_rad, state.dq_f_rad_s, float(deriv_z), history)
 
 
+def with_intent(
+    st: BState, q_r_rad: float, dq_r_rad_s: float, deriv_z: float, history: tuple[Any, ...]
+) -> BState:
+    """``BState(q_r_rad, dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s, deriv_z, history)``
+    through the slots' setters, as ``with_plant`` (once per feature window)."""
+    new: BState = object.__new__(BState)
+    a, b, c, d, e, f = _BSTATE_SET
+    a(new, q_r_rad)
+    b(new, dq_r_rad_s)
+    c(new, st.q_f_rad)
+    d(new, st.dq_f_rad_s)
+    e(new, deriv_z)
+    f(new, history)
+    return new
+
+
+class BWindow:
+    """``b_on_features`` for one model with its per-window work prepared: the input
+    columns as an index array, the MLP on preallocated rows (``MlpOne``, the same BLAS
+    calls), the derivative's coefficients. The same state, bit for bit
+    (``tests/intent/test_mlp_one.py``)."""
+
+    __slots__ = ("_coef", "_inputs", "_lim", "_mlp", "_n_lags")
+
+    def __init__(self, model: BModel) -> None:
+        self._inputs = None if model.inputs is None else np.array(model.inputs, dtype=np.intp)
+        self._n_lags = model.mlp.n_lags
+        self._mlp = MlpOne(model.mlp)
+        self._coef = _derivative(model.feature_step_s, model.derivative_cutoff_hz).coefficients
+        self._lim = model.q_limit_rad
+
+    def next(self, state: BState, row_norm: NDArray[np.float64]) -> BState:
+        """The state after the feature window ``row_norm`` (c,) [normalised]."""
+        x = np.asarray(row_norm, dtype=np.float64).ravel()
+        xi = x if self._inputs is None else x[self._inputs]
+        row = tuple(xi.tolist())
+        n_lags = self._n_lags
+        if n_lags == 1:  # the input is the row itself (what the concatenation gives)
+            history: tuple[tuple[float, ...], ...] = (row,)
+            z = xi
+        else:
+            history = (row, *state.history)[:n_lags]
+            history = history + (history[-1],) * (n_lags - len(history))
+            z = np.fromiter(chain.from_iterable(history), np.float64, n_lags * len(row))
+        q_r = self._mlp.predict(z)
+        lim = self._lim
+        q_r = min(max(q_r, -lim), lim)
+        b0, b1, a1 = self._coef
+        dq_r, deriv_z = filtered_derivative_step(q_r, state.deriv_z, b0, b1, a1)
+        return with_intent(state, q_r, float(dq_r), float(deriv_z), history)
+
+
 @functools.lru_cache(maxsize=8)
 def _derivative(step_s: float, cutoff_hz: float) -> FilteredDerivative:
     """The filter of dq_r (its coefficients depend on the rates only: made once)."""
@@ -155,12 +209,13 @@ class BController:
         self._out = np.zeros(N_OUT_B)  # the last stretch's step torques (tau_f, tau_ext)
         self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
         self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad)  # what b_step uses
+        self._window = BWindow(model)  # b_on_features, prepared
 
     def reset(self, q0_rad: float = 0.0) -> None:
         self.state = b_initial_state(self.model, q0_rad)
 
     def on_features(self, row_norm: NDArray[np.float64]) -> None:
-        self.state = b_on_features(self.state, row_norm, self.model)
+        self.state = self._window.next(self.state, row_norm)
 
     def step(self, tau_ext_nm: float) -> StepSignals:
         self.state, signals = b_step(self.state, tau_ext_nm, self.model)
