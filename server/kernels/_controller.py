@@ -77,12 +77,16 @@ class MController:
             raise ValueError(f"q0_rad = {q0_rad}: no isometric equilibrium of the MTUs")
 
     def on_features(self, row_norm: NDArray[np.float64]) -> None:
-        row = np.asarray(row_norm, dtype=np.float64)
-        for i, ch in enumerate(self.channels):
-            v = float(row[ch])
-            if not math.isfinite(v):
-                continue  # keep holding the last value; quality flags are the pipeline's job
-            self.state[ST_E + i] = min(max(v, self._a_min), 1.0)
+        # tolist: the row's values as floats (what float(row[ch]) gives), in one call
+        row = np.asarray(row_norm, dtype=np.float64).tolist()
+        st, lo = self.state, self._a_min
+        ext, flex = self.channels
+        v = row[ext]
+        if math.isfinite(v):  # else keep holding the last value (quality: the pipeline's)
+            st[ST_E] = min(max(v, lo), 1.0)
+        v = row[flex]
+        if math.isfinite(v):
+            st[ST_E + 1] = min(max(v, lo), 1.0)
 
     def step(self, tau_ext_nm: float) -> StepSignals:
         p, geom, act, joint, lim, opts = self._args
