@@ -209,6 +209,9 @@ class BController:
         self._out = np.zeros(N_OUT_B)  # the last stretch's step torques (tau_f, tau_ext)
         self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
         self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad)  # what b_step uses
+        # The joint's coefficients as a writeable copy: a read-only array misses the
+        # compiled call's fast argument check (~0.25 µs a call); the stretch only reads it.
+        self._cv = model.joint.vector.copy()
         self._window = BWindow(model)  # b_on_features, prepared
 
     def reset(self, q0_rad: float = 0.0) -> None:
@@ -239,7 +242,7 @@ class BController:
             st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
         )  # fmt: skip
         k_b, d_b = self._gains
-        k, status = run_b_stretch(x, self._out, k_b, d_b, m.dt_s, m.joint.vector, n,
+        k, status = run_b_stretch(x, self._out, k_b, d_b, m.dt_s, self._cv, n,
                                   q_f_prev_rad, watch, field, rows, template, cols)  # fmt: skip
         if not k:
             return k, status, None

@@ -52,7 +52,9 @@ class MController:
             model.p,
             model.geom,
             model.act,
-            model.joint.vector,
+            # a writeable copy: a read-only array misses the call's fast argument check
+            # (~0.25 µs a call); the kernels only read it
+            model.joint.vector.copy(),
             model.lim,
             model.options(),
         )
