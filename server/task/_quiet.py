@@ -26,6 +26,11 @@ from ._reaching_config import CONTACT_EPS_PX, TIME_EPS_S, ReachingConfig
 
 __all__ = ["QuietPlan", "quiet_advance", "quiet_plan"]
 
+# The phases as module constants: an enum member read from its class costs about ten
+# times a global's lookup, and the trial loop asks once per engine tick.
+_REST, _REACHING, _IN_TARGET = Phase.REST, Phase.REACHING, Phase.IN_TARGET
+_le = operator.le
+
 
 class QuietPlan(NamedTuple):
     """How the next steps of an active trial stay quiet.
@@ -59,16 +64,16 @@ def quiet_plan(
     rest's first step without a start tolerance, which sets ``t_at_start_s``)."""
     phase = state.phase
     cfg = config
-    if phase is Phase.REST:
+    if phase is _REST:
         tol = cfg.start_tolerance_rad
         t_at = state.t_at_start_s
         if tol is None and t_at is None:
             return None
         window = (tol is not None, cfg.start_rad, 1.0, tol if tol is not None else 0.0)
         plan = (*window, t_at is not None, False, False)
-    elif phase is Phase.REACHING or phase is Phase.IN_TARGET:
+    elif phase is _REACHING or phase is _IN_TARGET:
         limit = cfg.contact_distance_px + CONTACT_EPS_PX
-        inside = phase is Phase.IN_TARGET
+        inside = phase is _IN_TARGET
         plan = (True, state.target_rad, cfg.px_per_rad, limit, inside, True, state.field_on)
     else:
         return None
@@ -85,24 +90,32 @@ def quiet_plan(
             first >= state.t_last_s
             and math.isfinite(first)
             and math.isfinite(last)
-            and (n == 1 or all(map(operator.le, tl[:-1], tl[1:])))
+            and (n == 1 or all(map(_le, tl, tl[1:])))  # map stops at the shorter
             and not _fires(state, cfg, last)
         ):
-            return QuietPlan(n, *plan)
+            return _new_plan((n, *plan))
     fire = np.asarray(_fires(state, cfg, t_s), dtype=bool) | np.zeros(n, dtype=bool)
     # A time the task refuses (not finite, or before the last step's) is its to refuse.
     fire |= ~np.isfinite(t_s)
     if n:
         fire[0] |= t_s[0] < state.t_last_s
         fire[1:] |= t_s[1:] < t_s[:-1]
-    return QuietPlan(int(np.argmax(fire)) if fire.any() else n, *plan)
+    return _new_plan((int(np.argmax(fire)) if fire.any() else n, *plan))
+
+
+def _new_plan(fields: tuple[Any, ...]) -> QuietPlan:
+    """``QuietPlan(*fields)`` without the generated ``__new__``'s argument binding (the
+    same tuple: the fields are given in order, all of them)."""
+    plan: QuietPlan = tuple.__new__(QuietPlan, fields)
+    return plan
 
 
 def _fires(state: ReachState, cfg: ReachingConfig, t_s: Any) -> Any:
     """Whether a time rule fires at task time(s) ``t_s`` (a float or an (n,) array),
     the cursor conditions unchanged: the rest's end (held at the start, or forced), the
     dwell's completion, the timeout. The task's own expressions, elementwise."""
-    if state.phase is Phase.REST:
+    phase = state.phase
+    if phase is _REST:
         tol = cfg.start_tolerance_rad
         t_at = state.t_at_start_s
         in_rest = t_s - state.t_trial_start_s
@@ -115,7 +128,7 @@ def _fires(state: ReachState, cfg: ReachingConfig, t_s: Any) -> Any:
         return fire & held
     assert state.t_shown_s is not None
     fire = t_s - state.t_shown_s >= cfg.timeout_s - TIME_EPS_S
-    if state.phase is Phase.IN_TARGET:
+    if phase is _IN_TARGET:
         assert state.t_entered_s is not None
         dwell = t_s - state.t_entered_s
         # ReachState.dwell_s's max(0, .), elementwise for an array
