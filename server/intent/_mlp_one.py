@@ -34,14 +34,14 @@ _SHORT = ("relu", "identity")
 
 
 @njit(cache=True, nogil=True)
-def _standardize(x, mean, scale, out):  # type: ignore[no-untyped-def]
+def _standardize(x, mean, scale, out):
     """out[0, i] = (x[i] - mean[i]) / scale[i]: ``(x2 - x_mean) / x_scale`` per element."""
     for i in range(x.shape[0]):
         out[0, i] = (x[i] - mean[i]) / scale[i]
 
 
 @njit(cache=True, nogil=True)
-def _bias_relu(h, b, out):  # type: ignore[no-untyped-def]
+def _bias_relu(h, b, out):
     """out[0, j] = np.maximum(h[0, j] + b[j], 0.0): a NaN stays itself, -0.0 gives +0.0
     (numpy returns its second operand unless the first is greater or NaN)."""
     for j in range(h.shape[1]):
@@ -50,7 +50,7 @@ def _bias_relu(h, b, out):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, nogil=True)
-def _bias(h, b, out):  # type: ignore[no-untyped-def]
+def _bias(h, b, out):
     """out[0, j] = h[0, j] + b[j] (the identity activation)."""
     for j in range(h.shape[1]):
         out[0, j] = h[0, j] + b[j]
@@ -64,7 +64,9 @@ class MlpOne:
 
     def __init__(self, mlp: MlpWeights) -> None:
         self._mlp = mlp
-        self._short = mlp.activation in _SHORT
+        # The compiled loops do not check bounds: only float64 arrays of consistent shapes
+        # (what MlpWeights.from_dict admits) take the short path.
+        self._short = mlp.activation in _SHORT and _consistent(mlp)
         self._act = _bias_relu if mlp.activation == "relu" else _bias
         ws, bs = mlp.weights, mlp.biases
         # (weights, bias, the layer's output row) of each hidden layer
@@ -77,8 +79,8 @@ class MlpOne:
 
     def predict(self, x: NDArray[np.float64]) -> float:
         """``mlp.predict_one(x)`` for one input ``x`` (n_in,) float64 [normalised]."""
-        if not self._short:
-            return self._mlp.predict_one(x)
+        if not self._short or x.dtype != np.float64 or x.shape != self._z0.shape[1:]:
+            return self._mlp.predict_one(x)  # (and its numpy error for a wrong shape)
         z = self._z0
         _standardize(x, self._mlp.x_mean, self._mlp.x_scale, z)
         act = self._act
@@ -89,3 +91,18 @@ class MlpOne:
         # (z @ w + b)[0, 0] is one IEEE addition of two floats: here on the floats.
         y = float((z @ w_out)[0, 0]) + b_out
         return float(y * self._y_scale + self._y_mean)
+
+
+def _consistent(mlp: MlpWeights) -> bool:
+    """Every array float64, the layers chained, each bias one per unit, one output."""
+    ws, bs = mlp.weights, mlp.biases
+    arrays = (*ws, *bs, mlp.x_mean, mlp.x_scale)
+    if not ws or len(ws) != len(bs) or any(a.dtype != np.float64 for a in arrays):
+        return False
+    n = mlp.x_mean.shape
+    if len(n) != 1 or mlp.x_scale.shape != n or ws[0].ndim != 2 or ws[0].shape[0] != n[0]:
+        return False
+    for i, (w, b) in enumerate(zip(ws, bs, strict=True)):
+        if w.ndim != 2 or b.shape != (w.shape[1],) or (i and w.shape[0] != ws[i - 1].shape[1]):
+            return False
+    return bool(ws[-1].shape[1] == 1)

@@ -88,3 +88,22 @@ def test_controller_window_equals_b_on_features(
         assert all(type(v) is float for v in (ctrl.state.q_r_rad, ctrl.state.dq_r_rad_s))
         clamped += abs(a.q_r_rad) == 0.1
     assert 0 < clamped < 300
+
+
+def test_a_wrong_input_or_an_inconsistent_mlp_takes_predict_one() -> None:
+    rng = np.random.default_rng(5)
+    mlp = _mlp(rng, 8, (16,), "relu", 1)
+    one = MlpOne(mlp)
+    assert one.predict(np.full((1, 8), 0.3)) == mlp.predict_one(np.full((1, 8), 0.3))
+    for bad in (np.zeros(9), np.zeros(7)):
+        with pytest.raises(ValueError) as want:
+            mlp.predict_one(bad)
+        with pytest.raises(ValueError) as got:
+            one.predict(bad)
+        assert str(got.value) == str(want.value)
+    x32 = rng.uniform(0.0, 1.0, 8).astype(np.float32)
+    assert one.predict(x32) == mlp.predict_one(x32)
+    # a bias one short (MlpWeights built directly, not through from_dict): numpy's error
+    short = replace(mlp, biases=(mlp.biases[0][:-1], mlp.biases[1]))
+    with pytest.raises(ValueError):
+        MlpOne(short).predict(rng.uniform(0.0, 1.0, 8))
