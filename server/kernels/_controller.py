@@ -52,11 +52,17 @@ class MController:
             model.p,
             model.geom,
             model.act,
-            model.joint.vector,
+            # a writeable copy: a read-only array misses the call's fast argument check
+            # (~0.25 µs a call); the kernels only read it
+            model.joint.vector.copy(),
             model.lim,
             model.options(),
         )
-        self._c = (eq.derive(model.p[0]), eq.derive(model.p[1]))
+        # The MTUs' derived constants (``eq.derive``'s tuples, indices C_*) as two arrays:
+        # the kernel reads them by index either way, the same numbers, but a call's
+        # argument check costs about 2 µs per 25-tuple and ~0.2 µs per array.
+        self._c0 = np.array(eq.derive(model.p[0]), dtype=np.float64)
+        self._c1 = np.array(eq.derive(model.p[1]), dtype=np.float64)
         self.state = np.zeros(N_STATE)
         self.last = np.zeros(N_OUT)  # signals of the last step (layout O_*)
         self._delay = np.zeros((2, model.delay_steps))
@@ -73,16 +79,20 @@ class MController:
             raise ValueError(f"q0_rad = {q0_rad}: no isometric equilibrium of the MTUs")
 
     def on_features(self, row_norm: NDArray[np.float64]) -> None:
-        row = np.asarray(row_norm, dtype=np.float64)
-        for i, ch in enumerate(self.channels):
-            v = float(row[ch])
-            if not math.isfinite(v):
-                continue  # keep holding the last value; quality flags are the pipeline's job
-            self.state[ST_E + i] = min(max(v, self._a_min), 1.0)
+        # tolist: the row's values as floats (what float(row[ch]) gives), in one call
+        row = np.asarray(row_norm, dtype=np.float64).tolist()
+        st, lo = self.state, self._a_min
+        ext, flex = self.channels
+        v = row[ext]
+        if math.isfinite(v):  # else keep holding the last value (quality: the pipeline's)
+            st[ST_E] = min(max(v, lo), 1.0)
+        v = row[flex]
+        if math.isfinite(v):
+            st[ST_E + 1] = min(max(v, lo), 1.0)
 
     def step(self, tau_ext_nm: float) -> StepSignals:
         p, geom, act, joint, lim, opts = self._args
-        step_m(self.state, float(tau_ext_nm), self._c[0], self._c[1], p, geom, act, joint, lim,
+        step_m(self.state, float(tau_ext_nm), self._c0, self._c1, p, geom, act, joint, lim,
                opts, self._delay, self.last)  # fmt: skip
         return self._signals()
 
@@ -101,7 +111,7 @@ class MController:
         same steps as ``n`` calls of ``step``. Returns (k steps, status, the last
         step's signals or None when none ran)."""
         p, geom, act, joint, lim, opts = self._args
-        k, status = run_m_stretch(self.state, self._c[0], self._c[1], p, geom, act, joint, lim,
+        k, status = run_m_stretch(self.state, self._c0, self._c1, p, geom, act, joint, lim,
                                   opts, self._delay, self.last, n, q_f_prev_rad, watch, field,
                                   rows, template, cols)  # fmt: skip
         return k, status, self._signals() if k else None
