@@ -1,17 +1,11 @@
 // @ts-check
 // Participant task page: a full-screen canvas redrawn at the display's rate
 // (requestAnimationFrame), interpolating the ~60 Hz state frames from /ws/participant/<token>.
+// Nothing on this page names the method (M or B).
 //
-// Geometry (DESIGN §3.9, protocol [screen]): a horizontal wrist-angle axis, positive =
-// flexion to the right; x = centre + angle_deg * px_per_deg (CSS px). Cursor = q_f, a
-// green circle of cursor_radius_dp dp; target = a purple circle of target_radius_dp dp;
-// 1 dp = px_per_dp CSS px. Nothing on this page names the method (M or B).
-//
-// The screen fits (fit()): when the protocol's axis (+-axis_limit_deg at px_per_deg, plus
-// room for its end labels) is wider than the window, everything is scaled by one factor
-// `scale` < 1: px per degree and both radii, so target and cursor keep their sizes in
-// degrees. The page reports {type: "screen", width_px, height_px, px_per_deg, scale,
-// targets_visible} to the server on (re)connect and on every resize.
+// The geometry, its fit to the window and the drawing are task_canvas.js's. The page
+// reports {type: "screen", width_px, height_px, px_per_deg, scale, targets_visible} to
+// the server on (re)connect and on every resize (every fit).
 //
 // The server starts a trial only after the page says the task is on screen: in phase
 // "block" (not the instructions), visible, the page sends the command
@@ -20,41 +14,17 @@
 // Mouse control (the keyboard/mouse source, virtual_emg.js) is a setting of this tab
 // (sessionStorage): it survives every page transition (task -> questionnaire -> task).
 //
-// For tests and diagnostics the canvas carries data attributes updated every drawn frame:
-// data-frames, data-phase, data-cursor-x, data-target-x, data-cue-x (CSS px, "" if hidden),
-// and after every fit: data-scale, data-px-per-deg-used, data-axis-x0, data-axis-x1,
-// data-targets-visible; data-task-shown is the last trial index acknowledged.
+// For tests and diagnostics the canvas carries data attributes: those of task_canvas.js
+// (every drawn frame and every fit), data-phase, and data-task-shown, the last trial
+// index acknowledged.
 
+import { TaskCanvas } from "./task_canvas.js";
 import { VirtualEmg } from "./virtual_emg.js";
 import { LiveSocket } from "./ws.js";
 
 const canvas = /** @type {HTMLCanvasElement} */ (document.getElementById("task"));
-const ctx = /** @type {CanvasRenderingContext2D} */ (canvas.getContext("2d"));
 const token = canvas.dataset.token || "";
-const G = {
-  pxPerDeg: Number(canvas.dataset.pxPerDeg) || 10,
-  pxPerDp: Number(canvas.dataset.pxPerDp) || 1,
-  cursorDp: Number(canvas.dataset.cursorRadiusDp) || 8,
-  targetDp: Number(canvas.dataset.targetRadiusDp) || 6,
-  limitDeg: Number(canvas.dataset.axisLimitDeg) || 80,
-  /** @type {number[]} the protocol's targets [deg] (from the session message) */
-  targetsDeg: [],
-  scale: 1, // fit(): factor on the protocol's px sizes (<= 1)
-  ppd: Number(canvas.dataset.pxPerDeg) || 10, // px per degree in use = pxPerDeg * scale
-  targetsVisible: true,
-};
-// Room at each end of the axis for its tick labels ("-80°") [CSS px].
-const AXIS_MARGIN_PX = 28;
-
-const COLORS = {
-  cursor: "#3ccf7d",
-  target: "#a855f7",
-  cue: "#e5e7eb",
-  axis: "#3a3f4b",
-  tick: "#5a6070",
-  label: "#8a90a0",
-  dwell: "#f5d0fe",
-};
+const view = new TaskCanvas(canvas);
 
 const LEVEL_TEXT = {
   relaxed: "Keep your muscles relaxed",
@@ -70,7 +40,6 @@ const L = {
   prev: null, // {t_s, recv_ms, q, target, cue}
   cur: null,
   frame: null, // latest raw frame
-  frames: 0,
   questionnaireUrl: null,
   connected: false,
   /** @type {number | undefined} last trial index acknowledged with task_shown */
@@ -131,7 +100,7 @@ function sample(now) {
 const big = document.getElementById("overlay-big");
 const small = document.getElementById("overlay-small");
 const level = document.getElementById("overlay-level");
-const readyBtn = document.getElementById("ready");
+const readyBtn = /** @type {HTMLButtonElement} */ (document.getElementById("ready"));
 const progressText = document.getElementById("progress-text");
 
 function setOverlay(b, s = "", lvl = "", showReady = false) {
@@ -204,7 +173,7 @@ function onSession(s) {
   if (!s) return;
   L.session = { ...(L.session || {}), ...s };
   if (s.screen && Array.isArray(s.screen.targets_deg)) {
-    G.targetsDeg = s.screen.targets_deg.filter((v) => Number.isFinite(v));
+    view.setTargets(s.screen.targets_deg);
     fit();
   }
   if (s.phase) setPhase(s.phase);
@@ -256,9 +225,9 @@ function reportScreen() {
     type: "screen",
     width_px: window.innerWidth,
     height_px: window.innerHeight,
-    px_per_deg: +G.ppd.toFixed(4),
-    scale: +G.scale.toFixed(4),
-    targets_visible: G.targetsVisible,
+    px_per_deg: +view.ppd.toFixed(4),
+    scale: +view.scale.toFixed(4),
+    targets_visible: view.targetsVisible,
   });
 }
 
@@ -276,131 +245,34 @@ readyBtn.addEventListener("click", async () => {
 
 // ---------------------------------------------------------------- drawing
 
-/** Scale the protocol's geometry to the window (see the header); publishes the result. */
+/** Fit the geometry to the window (task_canvas.js) and tell the server what is in use. */
 function fit() {
-  const W = window.innerWidth;
-  const half = Math.max(1, W / 2 - AXIS_MARGIN_PX);
-  const want = G.limitDeg * G.pxPerDeg;
-  G.scale = want > half ? half / want : 1;
-  G.ppd = G.pxPerDeg * G.scale;
-  // Every target with its whole circle inside the drawn axis and the window.
-  const rDeg = (G.targetDp * G.pxPerDp) / G.pxPerDeg;
-  const visibleDeg = Math.min(G.limitDeg, half / G.ppd);
-  const far = G.targetsDeg.length ? Math.max(...G.targetsDeg.map(Math.abs)) : 0;
-  G.targetsVisible = far + rDeg <= visibleDeg + 1e-9 && window.innerHeight >= 200;
-  const d = canvas.dataset;
-  d.scale = G.scale.toFixed(4);
-  d.pxPerDegUsed = G.ppd.toFixed(4);
-  d.axisX0 = xOf(-G.limitDeg).toFixed(1);
-  d.axisX1 = xOf(G.limitDeg).toFixed(1);
-  d.targetsVisible = String(G.targetsVisible);
+  view.fit();
   reportScreen();
 }
 
-function resize() {
-  const dpr = window.devicePixelRatio || 1;
-  canvas.width = Math.round(window.innerWidth * dpr);
-  canvas.height = Math.round(window.innerHeight * dpr);
-  ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
-  fit();
-}
-window.addEventListener("resize", resize);
+window.addEventListener("resize", () => {
+  view.resize();
+  reportScreen();
+});
 
-/** @param {number} deg */
-function xOf(deg) {
-  return window.innerWidth / 2 + deg * G.ppd;
-}
-
-function drawAxis(cy) {
-  const x0 = xOf(-G.limitDeg);
-  const x1 = xOf(G.limitDeg);
-  ctx.strokeStyle = COLORS.axis;
-  ctx.lineWidth = 2;
-  ctx.beginPath();
-  ctx.moveTo(x0, cy);
-  ctx.lineTo(x1, cy);
-  ctx.stroke();
-  ctx.fillStyle = COLORS.label;
-  ctx.font = "13px system-ui, sans-serif";
-  ctx.textAlign = "center";
-  ctx.textBaseline = "top";
-  ctx.strokeStyle = COLORS.tick;
-  ctx.lineWidth = 1;
-  for (let d = -Math.floor(G.limitDeg / 10) * 10; d <= G.limitDeg; d += 10) {
-    const x = Math.round(xOf(d)) + 0.5;
-    const major = d % 20 === 0;
-    ctx.beginPath();
-    ctx.moveTo(x, cy - (major ? 8 : 4));
-    ctx.lineTo(x, cy + (major ? 8 : 4));
-    ctx.stroke();
-    if (major) ctx.fillText(`${d}°`, x, cy + 14);
-  }
-  ctx.textAlign = "left";
-  ctx.fillText("extension", x0, cy + 34);
-  ctx.textAlign = "right";
-  ctx.fillText("flexion", x1, cy + 34);
-}
-
-function circle(x, y, r, fill) {
-  ctx.beginPath();
-  ctx.arc(x, y, r, 0, Math.PI * 2);
-  ctx.fillStyle = fill;
-  ctx.fill();
-}
-
+/** @param {number} now performance.now() of this display frame [ms] */
 function draw(now) {
-  const W = window.innerWidth;
-  const H = window.innerHeight;
-  ctx.clearRect(0, 0, W, H);
-  const cy = Math.round(H * 0.55);
-  drawAxis(cy);
   const s = sample(now);
   const f = L.frame || {};
-  const rCursor = G.cursorDp * G.pxPerDp * G.scale;
-  const rTarget = G.targetDp * G.pxPerDp * G.scale;
-  const show = L.connected && (L.phase === "block" || L.phase === "acquisition" || L.phase === "paused" || L.phase === "calibration" || L.phase === "signal_check");
-  let tx = "";
-  let cx = "";
-  let ux = "";
-  if (show && s.target !== null) {
-    const x = xOf(s.target);
-    const prog = typeof f.dwell_progress === "number" ? f.dwell_progress : 0;
-    if (prog > 0) {
-      ctx.beginPath();
-      ctx.arc(x, cy, rTarget + 6, -Math.PI / 2, -Math.PI / 2 + prog * Math.PI * 2);
-      ctx.strokeStyle = COLORS.dwell;
-      ctx.lineWidth = 3;
-      ctx.stroke();
-    }
-    circle(x, cy, rTarget, COLORS.target);
-    tx = x.toFixed(1);
-  }
-  if (show && s.cue !== null && L.phase === "acquisition") {
-    const x = xOf(s.cue);
-    ctx.beginPath();
-    ctx.arc(x, cy, rCursor + 4, 0, Math.PI * 2);
-    ctx.strokeStyle = COLORS.cue;
-    ctx.lineWidth = 3;
-    ctx.stroke();
-    ux = x.toFixed(1);
-  }
-  if (show && s.q !== null) {
-    const x = xOf(s.q);
-    circle(x, cy, rCursor, COLORS.cursor);
-    cx = x.toFixed(1);
-  }
-  L.frames += 1;
-  canvas.dataset.frames = String(L.frames);
-  canvas.dataset.cursorX = cx;
-  canvas.dataset.targetX = tx;
-  canvas.dataset.cueX = ux;
+  const p = L.phase;
+  view.draw(s, {
+    show: L.connected && (p === "block" || p === "acquisition" || p === "paused" || p === "calibration" || p === "signal_check"),
+    cue: p === "acquisition",
+    dwellProgress: typeof f.dwell_progress === "number" ? f.dwell_progress : 0,
+  });
   requestAnimationFrame(draw);
 }
 requestAnimationFrame(draw);
 
 // ---------------------------------------------------------------- virtual EMG (mouse/keyboard)
 
-const vemg = new VirtualEmg({ token, send: (msg) => live.send(msg), spanPx: () => G.limitDeg * G.ppd });
+const vemg = new VirtualEmg({ token, send: (msg) => live.send(msg), spanPx: () => view.spanPx() });
 const toggle = /** @type {HTMLInputElement} */ (document.getElementById("vemg-toggle"));
 vemg.attach(toggle);
 window.addEventListener("keydown", (ev) => {
@@ -444,6 +316,7 @@ const live = new LiveSocket(`/ws/participant/${token}`, {
     else if (topic === "session") onSession(data);
   },
 });
-resize();
+view.resize();
+reportScreen();
 vemg.restore(toggle);
 live.connect();
