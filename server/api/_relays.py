@@ -26,7 +26,8 @@ from starlette.concurrency import run_in_threadpool
 from server.api._admission import admits
 from server.api._deps import LinkInvalidError, link_for
 from server.api._services import Services
-from server.api._ws import CLOSE_CREDENTIAL_GONE, CLOSE_TRY_LATER, connection_caps, session_is_open
+from server.api._ws import CLOSE_TRY_LATER, connection_caps, session_is_open
+from server.api._ws_conn import CLOSE_CREDENTIAL_GONE
 from server.viz.relay import RelayAdmit
 
 CLOSE_POLICY = 1008
