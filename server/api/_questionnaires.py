@@ -87,27 +87,24 @@ def questionnaire_of(svc: Services, session_id: str, questionnaire_id: str) -> Q
 def due(svc: Services, session_id: str) -> Due | None:
     """What the engine waits for in ``session_id``, or None."""
     engine = svc.engine_or_none
-    snap = engine.snapshot(session_id).to_wire() if engine is not None else {}
-    if not snap.get("open") or snap.get("session_id") != session_id:
+    snap = engine.snapshot(session_id) if engine is not None else None
+    if snap is None or not snap.open or snap.session_id != session_id:
         return None
-    q = snap.get("questionnaire")
-    if isinstance(q, dict) and isinstance(q.get("id"), str):
-        return Due(q["id"], int(q.get("block_index") or 0), int(q.get("occasion") or 0))
-    act = snap.get("activity") or {}
-    if act.get("phase") != "questionnaire" or not isinstance(act.get("questionnaire"), str):
+    q = snap.questionnaire
+    if q is not None:
+        return Due(q.id, q.block_index or 0, q.occasion or 0)
+    act = snap.activity
+    if act is None or act.phase != "questionnaire" or act.questionnaire is None:
         return None
-    return Due(
-        act["questionnaire"], int(act.get("block_index") or 0), int(act.get("occasion") or 0)
-    )
+    return Due(act.questionnaire, act.block_index or 0, act.occasion or 0)
 
 
 def intro_for(svc: Services, session_id: str, q: Questionnaire) -> str:
     """The form's intro: the protocol's mid-block wording when the engine asks it in
     the middle of a block (every N trials), else its intro."""
     engine = svc.engine_or_none
-    snap = engine.snapshot(session_id).to_wire() if engine is not None else {}
-    waiting = snap.get("questionnaire") if isinstance(snap, dict) else None
-    mid = isinstance(waiting, dict) and waiting.get("id") == q.id and waiting.get("mid_block")
+    waiting = engine.snapshot(session_id).questionnaire if engine is not None else None
+    mid = waiting is not None and waiting.id == q.id and bool(waiting.mid_block)
     return q.intro_mid_block if mid and q.intro_mid_block else q.intro
 
 

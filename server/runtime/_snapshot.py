@@ -4,12 +4,20 @@ the list of stored sessions."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import msgspec
 
 from server.runtime._allowed import SessionFacts, allowed_commands
-from server.runtime.payloads import EngineHealth, LoopInfo, Snapshot, StateFrame, session_info
+from server.runtime.payloads import (
+    EngineHealth,
+    FaultRow,
+    LoopInfo,
+    ResumeInfo,
+    Snapshot,
+    StateFrame,
+    session_info,
+)
 from server.runtime.ports import SessionSummary
 
 if TYPE_CHECKING:
@@ -37,7 +45,7 @@ def open_snapshot(
     loop: LoopInfo,
     health: EngineHealth | None,
     faults: FaultLog,
-    publish: dict[str, Any],
+    publish: dict[str, int],
 ) -> Snapshot:
     """The open session's state: ``state`` the last live frame, ``loop`` the loop's
     timing, ``publish`` the pump's counters (call under the engine's live-state lock)."""
@@ -55,16 +63,16 @@ def open_snapshot(
         state=state,
         recent_events=[e.to_wire() for e in s.recent_events],
         faults=faults.counts(),
-        fault_summary=faults.summary(),
+        fault_summary=[FaultRow(**row) for row in faults.summary()],
         results={k: dict(v) for k, v in s.results.items()},
         loop=loop,
         health=health,
         publish=publish,
         samples_written=dict(s.samples_written),
-        resume_point=None if rp is None else {
-            "block_index": rp.block_index, "trial_index": rp.trial_index,
-            "clean_shutdown": rp.clean_shutdown,
-        },
+        resume_point=None if rp is None else ResumeInfo(
+            block_index=rp.block_index, trial_index=rp.trial_index,
+            clean_shutdown=rp.clean_shutdown,
+        ),
     )  # fmt: skip
 
 

@@ -66,6 +66,7 @@ __all__ = [
     "EngineHealth",
     "EngineStats",
     "Event",
+    "FaultRow",
     "GcPauses",
     "HealthBudget",
     "JsonDict",
@@ -73,6 +74,7 @@ __all__ = [
     "Payload",
     "Progress",
     "QuestionnaireDue",
+    "ResumeInfo",
     "ScreenInfo",
     "SessionInfo",
     "Snapshot",
@@ -211,6 +213,30 @@ def session_info(describe: Mapping[str, object]) -> SessionInfo:
     return msgspec.convert(describe, SessionInfo)
 
 
+# ----- the snapshot ---------------------------------------------------------------------
+
+
+class FaultRow(Payload, kw_only=True):
+    """One fault kind of the session (``FaultLog.summary``): how often, first and last
+    time [s, session clock], the last message and what the fault means."""
+
+    fault: Annotated[str, STAFF]
+    count: Annotated[int, STAFF]
+    first_t_s: Annotated[float | None, STAFF] = None
+    last_t_s: Annotated[float | None, STAFF] = None
+    message: Annotated[str, STAFF] = ""
+    explanation: Annotated[str, STAFF] = ""
+
+
+class ResumeInfo(Payload, kw_only=True):
+    """Where a resumed session continues: trial ``trial_index`` (0-based) of block
+    ``block_index``; ``clean_shutdown`` false if its last writer never closed."""
+
+    block_index: Annotated[int, STAFF]
+    trial_index: Annotated[int, STAFF]
+    clean_shutdown: Annotated[bool, STAFF]
+
+
 class Snapshot(SessionInfo, kw_only=True):
     """The engine's full state for a (re)connecting client (``EngineAPI.snapshot``).
 
@@ -225,15 +251,14 @@ class Snapshot(SessionInfo, kw_only=True):
     progress_by_kind: Annotated[dict[str, JsonDict], STAFF] = {}
     recent_events: Annotated[list[JsonDict], STAFF] = []
     faults: Annotated[dict[str, int], STAFF] = {}
-    # one row per fault kind: fault, count, first_t_s, last_t_s, message, explanation
-    fault_summary: Annotated[list[JsonDict], STAFF] = []
+    fault_summary: Annotated[list[FaultRow], STAFF] = []  # by first occurrence
     # what each finished step produced: {key: {title, ...fields with units in names}}
     results: Annotated[dict[str, JsonDict], STAFF] = {}
     loop: Annotated[LoopInfo | None, STAFF] = None
     health: Annotated[EngineHealth | None, STAFF] = None
-    publish: Annotated[JsonDict, STAFF] = {}
+    publish: Annotated[dict[str, int], STAFF] = {}  # the publish pump's counters
     samples_written: Annotated[dict[str, int], STAFF] = {}
-    resume_point: Annotated[JsonDict | None, STAFF] = None
+    resume_point: Annotated[ResumeInfo | None, STAFF] = None
 
 
 class StaffMessage(Detailed, kw_only=True):
