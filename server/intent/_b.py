@@ -22,10 +22,7 @@ from server.control import FilteredDerivative, PdGains, filtered_derivative_step
 from server.dynamics import JointCoefficients, gravity_torque_nm, plant_step_scalar
 
 from ._b_stretch import (
-    N_OUT_B,
     N_X,
-    OUT_TAU_EXT,
-    OUT_TAU_F,
     X_DQ_F,
     X_DQ_R,
     X_Q_F,
@@ -35,6 +32,7 @@ from ._b_stretch import (
 from ._mlp import MlpWeights
 from ._mlp_one import MlpOne
 from ._signals import StepSignals, step_signals
+from .stretch import N_SIG
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,7 +204,7 @@ class BController:
         self.model = model
         self.dt_s = model.dt_s
         self.state = b_initial_state(model, q0_rad)
-        self._out = np.zeros(N_OUT_B)  # the last stretch's step torques (tau_f, tau_ext)
+        self._sig = np.zeros(N_SIG)  # the last stretch step's signals (S_*: StepSignals')
         self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
         self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad)  # what b_step uses
         # The joint's coefficients as a writeable copy: a read-only array misses the
@@ -242,15 +240,17 @@ class BController:
             st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
         )  # fmt: skip
         k_b, d_b = self._gains
-        k, status = run_b_stretch(x, self._out, k_b, d_b, m.dt_s, self._cv, n,
+        k, status = run_b_stretch(x, self._sig, k_b, d_b, m.dt_s, self._cv, n,
                                   q_f_prev_rad, watch, field, rows, template, cols)  # fmt: skip
         if not k:
             return k, status, None
-        xs, out = x.tolist(), self._out.tolist()  # the same values, as floats
-        q_f, dq_f = xs[X_Q_F], xs[X_DQ_F]
+        # One tolist of the signals the stretch wrote in StepSignals' order (S_*): q_f,
+        # dq_f and the torques as floats. q_r, dq_r and the gains stay the Python
+        # objects ``b_step`` passes on (tests/intent/test_b_stretch.py: equal signals).
+        v = self._sig.tolist()
+        q_f, dq_f = v[2], v[3]
         self.state = with_plant(st, q_f, dq_f)
         signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
-            st.q_r_rad, st.dq_r_rad_s, q_f, dq_f,
-            0.0, out[OUT_TAU_F], out[OUT_TAU_EXT], k_b, d_b,
+            st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, 0.0, v[5], v[6], k_b, d_b,
         )  # fmt: skip
         return k, status, signals

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from server.control import pd_torque_nm
@@ -25,7 +24,6 @@ from server.dynamics import gravity_torque_nm, plant_step_scalar
 from .stretch import (
     BAIL,
     DONE,
-    N_SIG,
     N_SIG_NO_ACTIVATIONS,
     S_D,
     S_DQ_F,
@@ -49,22 +47,19 @@ X_DQ_R = 1
 X_Q_F = 2
 X_DQ_F = 3
 N_X = 4
-# out: the last step's torques [N·m] (tau_f, tau_ext).
-OUT_TAU_F = 0
-OUT_TAU_EXT = 1
-N_OUT_B = 2
 
 
 @njit(cache=True, nogil=True)
-def run_b_stretch(x, out, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, field, rows,
+def run_b_stretch(x, sig, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, field, rows,
                   template, cols):  # fmt: skip
     """Up to ``n`` steps of ``x`` (N_X,) in place under the gains (K [N·m/rad], D
-    [N·m·s/rad]), ``dt_s`` [s] and the joint's coefficient vector ``cv``; ``out``
-    (N_OUT_B,) the last step's torques. Rows into ``rows``. Returns (k, status).
+    [N·m·s/rad]), ``dt_s`` [s] and the joint's coefficient vector ``cv``; ``sig``
+    (>= N_SIG_NO_ACTIVATIONS,): the last step's signals in ``StepSignals``' order (layout
+    S_*; q_r .. d), so the caller builds them from one ``tolist``. Rows into ``rows``.
+    Returns (k, status).
 
     The per-step path runs B in Python, where ``math.sin`` of an infinite angle raises
     (a controller fault there): a non-finite state is left to it (BAIL)."""
-    sig = np.empty(N_SIG)
     stop_last = watch[W_STOP_LAST] != 0.0
     q_r = x[X_Q_R]
     dq_r = x[X_DQ_R]
@@ -80,10 +75,6 @@ def run_b_stretch(x, out, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, fi
         q_f1, dq_f1, _ = plant_step_scalar(q_f, dq_f, tau_f, tau, dt_s, cv)
         x[X_Q_F] = q_f1
         x[X_DQ_F] = dq_f1
-        out[OUT_TAU_F] = tau_f
-        out[OUT_TAU_EXT] = tau
-        if stretch_stop(q_f1, tau, watch) or (stop_last and j == n - 1):
-            return j + 1, STOP
         sig[S_Q_R] = q_r
         sig[S_DQ_R] = dq_r
         sig[S_Q_F] = q_f1
@@ -93,6 +84,8 @@ def run_b_stretch(x, out, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, fi
         sig[S_TAU_EXT] = tau
         sig[S_K] = k_nm_rad
         sig[S_D] = d_nm_s_rad
+        if stretch_stop(q_f1, tau, watch) or (stop_last and j == n - 1):
+            return j + 1, STOP
         write_stretch_row(rows, j, template, cols, sig, N_SIG_NO_ACTIVATIONS)
         q_f_prev = q_f1
     return n, DONE

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from server.intent import MModel, StepSignals, step_signals
+from server.intent.stretch import N_SIG
 from server.mtu import equations as eq
 
 from ._layout import (
@@ -65,6 +66,7 @@ class MController:
         self._c1 = np.array(eq.derive(model.p[1]), dtype=np.float64)
         self.state = np.zeros(N_STATE)
         self.last = np.zeros(N_OUT)  # signals of the last step (layout O_*)
+        self._sig = np.zeros(N_SIG)  # the last stretch step's signals (S_*: StepSignals')
         self._delay = np.zeros((2, model.delay_steps))
         self.reset(q0_rad)
 
@@ -113,8 +115,15 @@ class MController:
         p, geom, act, joint, lim, opts = self._args
         k, status = run_m_stretch(self.state, self._c0, self._c1, p, geom, act, joint, lim,
                                   opts, self._delay, self.last, n, q_f_prev_rad, watch, field,
-                                  rows, template, cols)  # fmt: skip
-        return k, status, self._signals() if k else None
+                                  rows, template, cols, self._sig)  # fmt: skip
+        if not k:
+            return k, status, None
+        # One tolist of the signals the stretch wrote in StepSignals' order: the same
+        # floats ``_signals`` reads from ``state`` and ``last`` (tests/kernels/
+        # test_m_stretch.py), without its two conversions and eleven index lookups.
+        v = self._sig.tolist()
+        return k, status, step_signals(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7],
+                                       v[8], (v[9], v[10]))  # fmt: skip
 
     def _signals(self) -> StepSignals:
         """The signals of the last step (what ``step`` returns)."""

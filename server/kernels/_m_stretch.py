@@ -14,7 +14,6 @@ test_m_stretch.py`` fails while the stretch and ``MController.step`` disagree).
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 from server.intent.stretch import (
@@ -44,21 +43,20 @@ from ._m_kernel import step_m
 
 @njit(cache=True, nogil=True)
 def run_m_stretch(st, c0, c1, p, geom, act, joint, lim, opts, delay, out, n, q_f_prev, watch,
-                  field, rows, template, cols):  # fmt: skip
-    """Up to ``n`` steps of ``st`` in place (``out``: the last step's signals, N_OUT);
-    ``q_f_prev`` [rad]: the cursor the first step's field sees. Rows into ``rows``
-    (>= n - stop-last, c). Returns (k, status) (``server.intent.stretch``).
+                  field, rows, template, cols, sig):  # fmt: skip
+    """Up to ``n`` steps of ``st`` in place (``out``: the last step's outputs, N_OUT;
+    ``sig`` (N_SIG,): the last step's signals in ``StepSignals``' order, layout S_*, so
+    the caller builds them from one ``tolist``); ``q_f_prev`` [rad]: the cursor the
+    first step's field sees. Rows into ``rows`` (>= n - stop-last, c). Returns (k,
+    status) (``server.intent.stretch``).
 
     M's compiled step never raises, so a stretch never bails: a non-finite state is
     stepped as the per-step path steps it, and the task's stop catches its cursor."""
-    sig = np.empty(N_SIG)
     stop_last = watch[W_STOP_LAST] != 0.0
     for j in range(n):
         tau = stretch_torque_nm(q_f_prev, watch, field)
         step_m(st, tau, c0, c1, p, geom, act, joint, lim, opts, delay, out)
         q_f = st[ST_Q_F]
-        if stretch_stop(q_f, tau, watch) or (stop_last and j == n - 1):
-            return j + 1, STOP
         sig[S_Q_R] = st[ST_Q_R]
         sig[S_DQ_R] = st[ST_DQ_R]
         sig[S_Q_F] = q_f
@@ -70,6 +68,8 @@ def run_m_stretch(st, c0, c1, p, geom, act, joint, lim, opts, delay, out, n, q_f
         sig[S_D] = out[O_D]
         sig[S_A_EXT] = out[O_A]
         sig[S_A_FLEX] = out[O_A + 1]
+        if stretch_stop(q_f, tau, watch) or (stop_last and j == n - 1):
+            return j + 1, STOP
         write_stretch_row(rows, j, template, cols, sig, N_SIG)
         q_f_prev = q_f
     return n, DONE
