@@ -58,11 +58,20 @@ def session_dataset(session: Any) -> Any:
 
 
 def screen_of(session: Any) -> Any:
-    """A ScreenFn for ``server.participants`` sources: what the page shows now."""
+    """A ScreenFn for ``server.participants`` sources: what the page shows now.
+
+    A screen with neither cue nor instruction (the trials' block screen, every tick of
+    a block) is returned as the pair (cursor, target) the ScreenFn contract allows: the
+    participant reads it as the ScreenView of the same four fields (``as_view``), and a
+    pair costs a slice where a frozen ScreenView costs about 1 µs to build
+    (tests/runtime/test_select_screen.py: the same reading for either)."""
     from server.participants import ScreenView
 
     def screen() -> Any:
-        cursor, target, cue, instruction = session.screen
+        v = session.screen
+        if v[2] is None and v[3] is None:
+            return v[:2]
+        cursor, target, cue, instruction = v
         return ScreenView(cursor, target, cue, instruction)
 
     return screen
