@@ -5,7 +5,9 @@ every queued sample batch and durable record, then runs one transaction: the
 samples as chunks of at most ``max_rows`` rows per stream, a ``samples_dropped``
 event if batches were dropped since the last one, then each record in its own
 savepoint (a rejected record, e.g. a duplicate answer, is undone alone). The
-transaction commits with ``synchronous=FULL`` if it holds records, else NORMAL.
+transaction commits with ``synchronous=FULL`` if it holds records, else NORMAL
+(the PRAGMA runs only when the mode changes). A record of one statement needs no
+savepoint: SQLite undoes a failed statement alone.
 Futures resolve after the commit. Any other error (disk full, I/O) stops the
 thread and fails every waiting future.
 """
@@ -76,6 +78,9 @@ class Committer:
         self._dropped = [0, 0]  # batches, rows
         self._dropped_recorded = 0
         self._last_t: float | None = None
+        # the connection's synchronous mode: switched only when a commit needs the other
+        # one (a run of durable commits pays no PRAGMA pair each); connect() sets NORMAL
+        self._sync_full = False
 
     def count_drop(self, rows: int, batches: int = 1) -> None:
         """Called by the producer when the sample queue was full."""
@@ -151,8 +156,9 @@ class Committer:
         counts = dict.fromkeys(self.committed, 0)
         started = time.monotonic()
         try:
-            if durable:
-                conn.execute("PRAGMA synchronous=FULL")
+            if bool(durable) != self._sync_full:
+                conn.execute("PRAGMA synchronous=FULL" if durable else "PRAGMA synchronous=NORMAL")
+                self._sync_full = bool(durable)
             conn.execute("BEGIN IMMEDIATE")
             for stream, t, v in self._chunks():
                 t_max = w.insert_chunk(conn, stream, t, v.T)
@@ -167,9 +173,6 @@ class Committer:
                 conn.execute("ROLLBACK")
             self._fail(exc, durable)
             return False
-        finally:
-            if durable:
-                conn.execute("PRAGMA synchronous=NORMAL")
         self.commits += 1
         self.max_commit_s = max(self.max_commit_s, time.monotonic() - started)
         for k, n in counts.items():
@@ -191,6 +194,11 @@ class Committer:
 def _apply(conn: sqlite3.Connection, item: Durable) -> tuple[Durable, Any, BaseException | None]:
     if item.op is None:
         return item, None, None
+    if type(item.op) is w.Statement:  # one statement: a failure undoes itself
+        try:
+            return item, item.op(conn), None
+        except (ValueError, sqlite3.IntegrityError) as exc:
+            return item, None, exc
     conn.execute("SAVEPOINT item")
     try:
         value = item.op(conn)

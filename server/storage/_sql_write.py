@@ -32,6 +32,24 @@ from server.storage._records import (
 Op = Callable[[sqlite3.Connection], Any]
 
 
+class Statement:
+    """An ``Op`` of exactly one INSERT; applied, it returns the new row's id.
+
+    SQLite undoes a failed statement by itself and keeps the transaction, so the
+    writer applies a ``Statement`` without the savepoint it wraps other ops in (two
+    statements fewer per event on the writer thread).
+    """
+
+    __slots__ = ("params", "sql")
+
+    def __init__(self, sql: str, params: tuple[Any, ...]) -> None:
+        self.sql = sql
+        self.params = params
+
+    def __call__(self, conn: sqlite3.Connection) -> int | None:
+        return conn.execute(self.sql, self.params).lastrowid
+
+
 def _opt_json(value: Any, field: str) -> str | None:
     return None if value is None else dumps(value, field=field)
 
@@ -113,8 +131,7 @@ def event_params(ev: Event, wall_utc: str) -> tuple[Any, ...]:
 
 
 def prepare_event(ev: Event, wall_utc: str) -> Op:
-    params = event_params(ev, wall_utc)
-    return lambda conn: conn.execute(INSERT_EVENT, params).lastrowid
+    return Statement(INSERT_EVENT, event_params(ev, wall_utc))
 
 
 def _next_attempt(conn: sqlite3.Connection, block_index: int, trial_index: int) -> int:
@@ -270,7 +287,7 @@ def prepare_block(b: BlockProgress, wall_utc: str) -> Op:
         "blocks",
         ("block_index", "name", "method", "condition", "status", "n_trials", "t_s", "wall_utc"),
     )
-    return lambda conn: conn.execute(sql, row).lastrowid
+    return Statement(sql, row)
 
 
 def prepare_protocol(protocol: Any, wall_utc: str) -> tuple[Op, str]:
@@ -287,8 +304,7 @@ def prepare_source(s: SourceSettings, wall_utc: str) -> Op:
         _text(s.kind, "source kind"),
         dumps(s.settings, field="source settings"),
     )
-    sql = insert_sql("source", ("t_s", "wall_utc", "kind", "settings_json"))
-    return lambda conn: conn.execute(sql, row).lastrowid
+    return Statement(insert_sql("source", ("t_s", "wall_utc", "kind", "settings_json")), row)
 
 
 def prepare_connection(c: ConnectionEvent, wall_utc: str) -> Op:
@@ -300,4 +316,4 @@ def prepare_connection(c: ConnectionEvent, wall_utc: str) -> Op:
         _opt_json(c.detail, "connection detail"),
     )
     sql = insert_sql("connection_events", ("t_s", "wall_utc", "source_kind", "kind", "detail_json"))
-    return lambda conn: conn.execute(sql, row).lastrowid
+    return Statement(sql, row)

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import queue
+import sqlite3
+from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -22,6 +25,9 @@ from server.storage import (
     StorageWriterError,
     Trial,
 )
+from server.storage._committer import Committer, Durable
+from server.storage._sql_write import Statement, insert_sql
+from server.storage._sqlite import connect
 
 from .conftest import state_rows
 
@@ -215,3 +221,49 @@ def test_writer_failure_is_reported_to_waiting_callers(store: SessionStore) -> N
     assert w.failure is not None
     with pytest.raises(StorageWriterError, match="failed"):
         w.append_event("more", 0.0)
+
+
+def test_one_statement_record_that_fails_is_undone_alone(store: SessionStore) -> None:
+    # A Statement runs without a savepoint: SQLite itself must undo the failed INSERT
+    # and keep the transaction, so the records around it in the same commit are stored.
+    w = store.writer(start=False)  # queue all three first: one transaction holds them
+    before = w.append_event("before", 1.0)
+    bad_sql = insert_sql("blocks", ("block_index", "status"))
+    bad = w._submit(Statement(bad_sql, (0, "bogus")))  # violates a NOT NULL and the CHECK
+    after = w.append_event("after", 2.0)
+    w.start()
+    with pytest.raises(sqlite3.IntegrityError, match="constraint failed"):
+        bad.result(timeout=10)
+    assert before.result(timeout=10) < after.result(timeout=10)
+    w.close()
+    assert store.blocks() == []
+    assert [e.kind for e in store.events()][1:3] == ["before", "after"]
+
+
+def test_durable_commits_run_full_and_sample_commits_normal(store: SessionStore) -> None:
+    # The PRAGMA is issued only when the mode changes; each commit must still see its own.
+    c = Committer(
+        store.db_path,
+        list(store.streams),
+        queue.SimpleQueue(),
+        queue.SimpleQueue(),
+        interval_s=1.0,
+        max_rows=16,
+        wall_clock=lambda: "2026-03-01T09:00:00+00:00",
+    )
+    conn = connect(store.db_path)
+    try:
+        seen = []
+        for durable in (True, True, False, False, True):
+            items = []
+            if durable:
+                op = lambda k: k.execute("PRAGMA synchronous").fetchone()[0]  # noqa: E731
+                items = [Durable(op, Future())]
+            assert c._commit(conn, items)
+            if durable:
+                seen.append(items[0].future.result(timeout=0))
+            else:
+                seen.append(conn.execute("PRAGMA synchronous").fetchone()[0])
+    finally:
+        conn.close()
+    assert seen == [2, 2, 1, 1, 2]  # 2 = FULL, 1 = NORMAL (SQLite's PRAGMA synchronous codes)
