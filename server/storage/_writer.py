@@ -86,6 +86,13 @@ class SessionWriter:
     ``max_chunk_rows`` caps the rows of one stored chunk; ``wait_timeout_s``
     bounds every ``wait=True`` call. ``start=False`` leaves the thread stopped
     until :meth:`start` (tests use it to fill the queue deterministically).
+
+    ``records_wake=False`` is for headless (in-silico) runs only: a durable record
+    queued with ``wait=False`` then does not wake the writer but rides the next
+    commit (at most ``commit_interval_s`` later, or the next waking call), so a fast
+    run commits per interval, not per burst of events; its future resolves then.
+    ``wait=True`` calls, ``flush`` and ``close`` still wake it. The live server keeps
+    the default (every record committed at once).
     """
 
     def __init__(
@@ -98,6 +105,7 @@ class SessionWriter:
         wait_timeout_s: float = 30.0,
         wall_clock: Callable[[], str] = utc_now,
         start: bool = True,
+        records_wake: bool = True,
     ) -> None:
         if queue_batches < 1 or max_chunk_rows < 1 or not commit_interval_s > 0:
             raise ValueError("queue_batches, max_chunk_rows and commit_interval_s must be > 0")
@@ -113,6 +121,7 @@ class SessionWriter:
         self._durable: queue.SimpleQueue[Durable] = queue.SimpleQueue()
         self._wait_timeout_s = wait_timeout_s
         self._wall = wall_clock
+        self._records_wake = records_wake
         self._lock = threading.Lock()  # closing vs queueing a durable record
         self._engine = Committer(
             store.db_path,
@@ -333,7 +342,8 @@ class SessionWriter:
         with self._lock:
             self._check_open()
             fut = self._queue(op)
-        self._engine.wake.set()
+        if wait or op is None or self._records_wake:
+            self._engine.wake.set()
         if wait:
             fut.result(timeout=self._wait_timeout_s)
         return fut

@@ -267,3 +267,20 @@ def test_durable_commits_run_full_and_sample_commits_normal(store: SessionStore)
     finally:
         conn.close()
     assert seen == [2, 2, 1, 1, 2]  # 2 = FULL, 1 = NORMAL (SQLite's PRAGMA synchronous codes)
+
+
+def test_records_wake_off_lets_records_ride_the_next_commit(store: SessionStore) -> None:
+    w = store.writer(start=False)  # the default: a record wakes the writer at once
+    w.append_event("now", 0.0)
+    assert w._engine.wake.is_set()
+    w.close()
+    lazy = store.writer(start=False, records_wake=False)  # thread stopped: the flag stays
+    assert not lazy._engine.wake.is_set()  # not even writer_open woke it
+    ev = lazy.append_event("later", 1.0)
+    answers = lazy.append_answers([_answer("Q1")], wait=False)
+    assert not lazy._engine.wake.is_set()
+    lazy.start()
+    lazy.flush()  # a flush wakes it: everything queued before is committed
+    assert ev.done() and answers.result(timeout=0) == 1
+    lazy.close()
+    assert [e.kind for e in store.events()].count("later") == 1
