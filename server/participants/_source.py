@@ -8,16 +8,18 @@ samples due (``TickEmgSynth``: those of ``synthesize_emg_stream``, Myo-like). Wh
 no cue is shown (the trial blocks) a read, its ticks and its EMG, is one compiled call
 (``_reach_kernel.participant_read``) on the policy's array state (``_policy_compiled``),
 with the numbers of the readable :class:`ReachingPolicy`; the cue follower steps in
-Python. The data depend only on the tick grid and what the screen showed, never on how
-often ``read`` is called (beyond the screen being sampled at the reads).
+Python (``_cue_ticks``). The data depend only on the tick grid and what the screen
+showed, never on how often ``read`` is called (beyond the screen being sampled at the
+reads).
 
 The screen callable returns a :class:`ScreenView`, or a pair ``(cursor_rad,
-target_rad)`` (either may be None). ``true_angle`` is the wrist itself (an
-"ideal decoder"); ``measured_angle`` the latest motion-capture sample (None for
-a profile whose angle source is the cue: there is no wrist to measure);
-``drain_mocap()`` returns the motion-capture samples since the last call (the latest
-``mocap_capacity``: the runtime never drains them, so the source must not keep a
-session's worth).
+target_rad)`` (either may be None); a pair, and a ScreenView without cue, are read
+without ``as_view`` (the engine's trial screens, every tick of a block).
+``true_angle`` is the wrist itself (an "ideal decoder"); ``measured_angle`` the latest
+motion-capture sample (None for a profile whose angle source is the cue: there is no
+wrist to measure); ``drain_mocap()`` returns the motion-capture samples since the last
+call (the latest ``mocap_capacity``: the runtime never drains them, so the source must
+not keep a session's worth).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from server.acquisition import (
 
 from . import _reach_kernel as rk
 from ._body import VirtualBody
+from ._cue_ticks import follow_cue, room
 from ._individual import (
     STREAM_EMG,
     STREAM_FOLLOW,
@@ -60,16 +63,6 @@ PAPER_CONTACT_RAD = math.radians(1.4)  # (8 + 6) dp at 10 px/deg (protocols/pape
 # keep them all; a consumer that drains at least this often loses none.
 MOCAP_CAPACITY = 4096
 _NAN = math.nan
-
-
-def _room(buf: np.ndarray, used: int, n: int) -> np.ndarray:
-    """``buf`` (rows, m), or a larger copy of its first ``used`` rows if ``n`` more do
-    not fit."""
-    if used + n <= buf.shape[0]:
-        return buf
-    grown = np.zeros((max(used + n, 2 * buf.shape[0]), buf.shape[1]))
-    grown[:used] = buf[:used]
-    return grown
 
 
 class VirtualParticipantSource(EmgSource):
@@ -284,42 +277,6 @@ class VirtualParticipantSource(EmgSource):
             self._mocap.index = int(cnt[rk.C_MOCAP_I])
             self._in_kernel = False
 
-    def _follow(self, n_due: int, cue: tuple[float, float], instruction: str | None) -> None:
-        """Ticks ``self._k .. n_due - 1`` following the acquisition cue (Python: not in the
-        trial blocks)."""
-        self._sync_counters()
-        if not self._following:
-            self.follower.reset(self._t0 + self._k * self.dt_s, self.intended_angle)
-            self._following = True
-            self._reached = False
-        emg = self._emg
-        r = emg.n_drives
-        self._drives = _room(self._drives, r, n_due - self._k)
-        f, body, drives = self.follower, self._body, self._drives
-        for k in range(self._k, n_due):
-            t = self._t0 + k * self.dt_s
-            if k >= self._mocap_k:  # a motion-capture sample of the state at this tick
-                self._measure(t)
-                self._mocap_j += 1
-                self._mocap_k = round(self._mocap_j / (self.participant.mocap_fs_hz * self.dt_s))
-            f.observe(t, cue[0], cue[1], instruction)
-            q, dq, _ = f.intent(t)
-            qa, dqa, ddqa = f.intent(t, self._lead)
-            self._q_int = q
-            drives[r] = body.step(qa, dqa, ddqa, q, dq, f.cocontraction, f.q_urd_rad)
-            r += 1
-        emg.n_drives = r
-        self._k = n_due
-        self._cnt[rk.C_K] = n_due
-        self._kernel_args()
-
-    def _measure(self, t_s: float) -> None:
-        fe, urd = self._mocap.measure(self._body.q, self._body.q_urd)
-        V = self._V
-        V[V_MEAS_FE], V[V_MEAS_URD], V[rk.V_MEAS_SHOWN] = fe, urd, 1.0
-        self._measured = (fe, urd)
-        rk.ring_push(self._mring, self._cnt, t_s, fe, urd)
-
     def advance(self, now_s: float) -> None:
         """Step the participant through every tick at or before ``now_s`` (no EMG)."""
         self._run(now_s, False)
@@ -340,12 +297,14 @@ class VirtualParticipantSource(EmgSource):
         cursor = target = _NAN  # NaN: not shown
         if n_due > self._k:
             v = self._screen() if self._screen is not None else None
-            if type(v) is ScreenView and v.cue_rad is None:  # the engine's trial screens
+            if type(v) is tuple:  # the engine's trial screens (_select.screen_of)
+                (cur, tgt), cue = v, None
+            elif type(v) is ScreenView and v.cue_rad is None:
                 cur, tgt, cue = v.cursor_rad, v.target_rad, None
             else:
                 cur, tgt, cue, instruction = as_view(v)
             if cue is not None:
-                self._follow(n_due, cue, instruction)
+                follow_cue(self, n_due, cue, instruction)
             else:
                 if self._following:
                     self.policy.reset(self._t0 + self._k * self.dt_s, self._q_int)
@@ -415,6 +374,6 @@ class VirtualParticipantSource(EmgSource):
         elif status == rk.STATUS_RING:
             self.policy.grow_history()
         else:  # STATUS_ROOM: the drives of the ticks left do not fit
-            self._drives = _room(self._drives, self._emg.n_drives, n_due - int(cnt[rk.C_K]))
+            self._drives = room(self._drives, self._emg.n_drives, n_due - int(cnt[rk.C_K]))
         self._kernel_args()
         return None
