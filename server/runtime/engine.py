@@ -47,6 +47,7 @@ from server.runtime._select import ScenePublisher, SourceContext, session_datase
 from server.runtime._snapshot import closed_snapshot, open_snapshot, session_summaries
 from server.runtime._sources import SourceFactory, make_source
 from server.runtime._ticker import Ticker
+from server.runtime._virtual_input import feed_virtual_input
 from server.runtime.commands import (
     Command,
     CommandResult,
@@ -327,15 +328,7 @@ class Engine:
         message, or when ``session_id`` is not open or its source takes no input.
         """
         with self._lock:
-            runner = self.runner
-            if runner is None or runner.session.session_id != session_id:
-                raise ValueError(f"session {session_id!r} is not open")
-            fe = runner.session.frontend
-            update = getattr(fe.source, "update", None) if fe is not None else None
-            if update is None:
-                raise ValueError("the session's source takes no keyboard/mouse input")
-            with fe.source_lock:
-                return bool(update(msg))
+            return feed_virtual_input(self.runner, session_id, msg)
 
     def store_answers(self, session_id: str, answers: Sequence[Answer]) -> int:
         """Durably store one questionnaire submission of ``session_id``; returns the
