@@ -75,6 +75,7 @@ class HeadlessEngine:
             "publish_hz": HEADLESS_PUBLISH_HZ,
             "scene_hz": HEADLESS_PUBLISH_HZ,
             "flush_s": HEADLESS_FLUSH_S,
+            "records_wake": False,  # records ride the writer's interval commits
         }
         self.engine = Engine(
             config,

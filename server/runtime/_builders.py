@@ -61,6 +61,8 @@ class RunnerDeps:
     reporter: Reporter | None = None
     # session time between hand-offs of buffered samples to the writer [s]
     flush_s: float = 0.04
+    # False: durable records ride the writer's next interval commit (headless runs)
+    records_wake: bool = True
 
 
 def force_field_vector(protocol: Protocol, block_index: int, tau_max: float | None) -> np.ndarray:

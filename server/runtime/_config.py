@@ -16,6 +16,12 @@ Rates (measured, docs/runtime.md):
   (DESIGN §4). A headless engine on a fake clock (the in-silico study) runs at 50-100x
   real time, so it hands off every 0.5 s of session time (< 10 ms of wall time) and
   saves ~5 % of its loop.
+- ``records_wake`` = True: every durable record (event, trial, answer) wakes the
+  storage writer and is committed at once. A headless engine sets it False: its records
+  ride the writer's next 50 ms commit instead (still inside DESIGN §4's ~100 ms), so a
+  fast run commits per interval, not per burst of events (about 70 % fewer commits,
+  15-20 % less writer CPU in ``bench demo``). A caller that waits for a record still
+  wakes the writer.
 - the EMG source is read every ``reader_period_s`` = 5 ms (one Myo sample at 200 Hz)
   on a reader thread, so the device read, quality stage and feature filters (about
   as costly as the four controller steps) stay out of the tick.
@@ -39,6 +45,7 @@ class EngineConfig:
     publish_hz: float = 60.0
     scene_hz: float = 30.0
     flush_s: float = 0.04
+    records_wake: bool = True
     stall_timeout_s: float = 0.5
     max_catchup_s: float = 0.1
     protocols_dir: Path = Path("protocols")

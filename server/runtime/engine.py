@@ -114,6 +114,7 @@ class Engine:
             inline_training=cfg.inline_training,
             reporter=reporter,
             flush_s=cfg.flush_s,
+            records_wake=cfg.records_wake,
         )
         self._sources = SourceContext(
             factory=source_factory or make_source,

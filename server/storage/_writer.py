@@ -316,6 +316,11 @@ class SessionWriter:
         )
 
     @property
+    def records_wake(self) -> bool:
+        """True when every durable record wakes the writer (the live default)."""
+        return self._records_wake
+
+    @property
     def backlog(self) -> int:
         """Sample batches queued and not yet taken by the writer thread."""
         return self._samples.qsize()
