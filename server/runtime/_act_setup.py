@@ -7,7 +7,9 @@ the check). Calibration: for each contraction of the protocol a rest of ``rest_s
 then the contraction for ``contraction_s``; each channel's maximum raw RMS over the
 contraction periods gives the ``Normalizer`` (stored with the ``calibration_done``
 event, so a reopened session finds it). Pausing restarts the current contraction;
-``redo`` repeats the last finished one (its rows are discarded).
+``redo`` repeats the last finished one (its rows are discarded). A stalled source (no
+samples for the watchdog's timeout) holds the rest and restarts a contraction under way
+(``contraction_aborted`` with reason "source_stalled"): its maxima are not taken over a gap.
 """
 
 from __future__ import annotations
@@ -161,6 +163,12 @@ class Calibration(Activity):
         if self.paused or self.done:
             return
         t, s = ctx.t_s, ctx.session
+        fe = s.frontend
+        if fe is not None and fe.watchdog.stalled:
+            # No samples for the stall timeout: a contraction under way would be measured
+            # without its signal, so it starts again (after a fresh rest) once they flow.
+            self._restart(t, s, "source_stalled")
+            return
         if self.contracting and ctx.rows_raw.shape[0]:
             self._rows[self.index].append(ctx.rows_raw.copy())
         if not self.contracting and t - self._t_phase >= self.rest_s - 1e-9:
@@ -175,6 +183,19 @@ class Calibration(Activity):
                 self._finish(t, s)
             else:
                 self._progress(t, s)
+
+    def _restart(self, t_s: float, session: LiveSession, reason: str) -> None:
+        """Hold the rest while ``reason`` lasts; a contraction under way is discarded."""
+        if self.contracting:
+            self._rows[self.index] = []
+            self.contracting = False
+            session.emit(
+                "contraction_aborted",
+                t_s,
+                {"contraction": self.contractions[self.index], "reason": reason},
+            )
+            self._progress(t_s, session)
+        self._t_phase = t_s
 
     def _finish(self, t_s: float, session: LiveSession) -> None:
         rows = [r for per in self._rows for r in per]
