@@ -50,11 +50,20 @@ def test_bias_relu_equals_numpy_maximum() -> None:
     b = np.concatenate([b, rng.normal(0.0, 1.0, 37)])
     assert h.shape == (1, n + 37)
     out = np.empty_like(h)
+    # NaN + NaN: which operand's sign the sum keeps is the add loop's choice, and numpy's own
+    # differs between versions (2.2 keeps the other operand's sign than 2.4): there the sum
+    # must be a NaN; everywhere else the bits must agree.
+    both_nan = np.isnan(h) & np.isnan(b)
     with np.errstate(invalid="ignore"):
         _bias_relu(h, b, out)
-        assert np.array_equal(_bits(out), _bits(np.maximum(h + b, 0.0)))
+        _same_bits(out, np.maximum(h + b, 0.0), both_nan)
         _bias(h, b, out)
-        assert np.array_equal(_bits(out), _bits(h + b))
+        _same_bits(out, h + b, both_nan)
+
+
+def _same_bits(got: np.ndarray, want: np.ndarray, nan_only: np.ndarray) -> None:
+    assert np.isnan(got[nan_only]).all() and np.isnan(want[nan_only]).all()
+    assert np.array_equal(_bits(got)[~nan_only], _bits(want)[~nan_only])
 
 
 @pytest.mark.parametrize("act", ["relu", "tanh"])
