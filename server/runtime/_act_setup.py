@@ -187,15 +187,17 @@ class Calibration(Activity):
     def _restart(self, t_s: float, session: LiveSession, reason: str) -> None:
         """Hold the rest while ``reason`` lasts; a contraction under way is discarded."""
         if self.contracting:
-            self._rows[self.index] = []
-            self.contracting = False
-            session.emit(
-                "contraction_aborted",
-                t_s,
-                {"contraction": self.contractions[self.index], "reason": reason},
-            )
+            self._abort_contraction(t_s, session, {"reason": reason})
             self._progress(t_s, session)
         self._t_phase = t_s
+
+    def _abort_contraction(self, t_s: float, session: LiveSession, detail: dict[str, Any]) -> None:
+        """Discard the contraction under way (it starts again after a rest)."""
+        self._rows[self.index] = []
+        self.contracting = False
+        session.emit(
+            "contraction_aborted", t_s, {"contraction": self.contractions[self.index], **detail}
+        )
 
     def _finish(self, t_s: float, session: LiveSession) -> None:
         rows = [r for per in self._rows for r in per]
@@ -223,9 +225,8 @@ class Calibration(Activity):
 
     def pause(self, t_s: float, session: LiveSession, reason: str = "clinician") -> None:
         if self.contracting:
-            self._rows[self.index] = []  # restart the interrupted contraction
-            session.emit("contraction_aborted", t_s, {"contraction": self.contractions[self.index]})
-        self.paused, self.contracting = True, False
+            self._abort_contraction(t_s, session, {})
+        self.paused = True
         session.emit("paused", t_s, {"phase": self.phase, "reason": reason})
 
     def resume(self, t_s: float, session: LiveSession) -> None:
