@@ -185,14 +185,9 @@ class EmgFrontEnd:
             self.last_sample_t_s = float(t[-1])
         else:
             rows, times, t, samples = _EMPTY_ROWS, _EMPTY_T, _EMPTY_T, _EMPTY_ROWS
-        value = getattr(source, "measured_angle", None)
-        if value is not None:
-            if _is_float_pair(value):  # the virtual participant's every read: as it is
-                self.measured_angle = value
-            else:
-                src_angle = _angle_pair(value)
-                if src_angle is not None:
-                    self.measured_angle = src_angle
+        src_angle = _angle_pair(getattr(source, "measured_angle", None))
+        if src_angle is not None:
+            self.measured_angle = src_angle
         return now_s, t, samples, rows, times, events
 
     def poll(self, now_s: float) -> FrontEndOutput:
