@@ -47,6 +47,10 @@ class CommandMsg(_Msg):
     type: Literal["command"]
     id: MsgId = None
     command: dict[str, Any]
+    # Set by a page that may send the same command again after a reconnect (it cannot
+    # know whether the first one ran): one key runs once (``server.api._replies``). At
+    # least 16 characters, so that a per-page counter ("c1") can never pass for one.
+    idempotency_key: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{16,64}$")] | None = None
 
 
 class QuestionnaireMsg(_Msg):

@@ -17,6 +17,7 @@ from server.api._hub import Hub
 from server.api._links import LinkStore
 from server.api._pwcheck import PasswordCheckPool
 from server.api._ratelimit import LoginRateLimiter
+from server.api._replies import CommandReplies
 from server.api._settings import Settings, load_secret_key
 from server.api._websessions import WebSessionStore
 from server.runtime.ports import EngineAPI
@@ -37,6 +38,8 @@ class Services:
     data_root: DataRoot
     password_checks: PasswordCheckPool
     wall_clock: Callable[[], float] = time.time
+    # Answers of commands a page may send again after a reconnect (by idempotency key).
+    replies: CommandReplies = field(default_factory=CommandReplies)
     # The engine (``EngineAPI``), set by the app's lifespan; ``engine`` below reads it.
     engine_or_none: EngineAPI | None = None
     scene: Any = None

@@ -140,11 +140,20 @@ class Connection:
             err = exc.errors()[0]
             where = ".".join(str(p) for p in err["loc"]) or "command"
             raise InboundError("invalid", f"command.{where}: {err['msg']}", msg.id) from None
-        result = await run_in_threadpool(self.svc.engine.handle, cmd, self.role)
-        if self.role is Role.PARTICIPANT:  # engine texts may name other sessions, paths
-            self.channel.control(participant_result(msg.id, result))
-            return
-        self.channel.control({"type": "result", "id": msg.id, **result.model_dump(mode="json")})
+
+        async def run() -> dict[str, Any]:
+            result = await run_in_threadpool(self.svc.engine.handle, cmd, self.role)
+            if self.role is Role.PARTICIPANT:  # engine texts may name other sessions, paths
+                return participant_result(None, result)
+            return {"type": "result", "id": None, **result.model_dump(mode="json")}
+
+        if msg.idempotency_key is None:
+            answer = await run()
+        else:  # a resent command runs once; its answer outlives this socket
+            answer = await self.svc.replies.run(
+                (self.role.value, self.channel.key), msg.idempotency_key, run
+            )
+        self.channel.control({**answer, "id": msg.id})
 
     def virtual_emg(self, msg: VirtualEmgInput) -> None:
         assert self.session_id is not None

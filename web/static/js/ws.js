@@ -1,6 +1,11 @@
 // Live websocket client: snapshot on (re)connect, per-topic sequence numbers,
 // ping/pong, reconnection with backoff, commands with replies.
 //
+// A command whose socket closes before its answer is sent again, unchanged, once the
+// socket is open again (until its timeout): the page cannot know whether it ran. Its
+// idempotency_key (random per page load) makes the server run it once and answer the
+// copy with the first one's result (server/api/_replies.py).
+//
 // Server messages: {type: "snapshot", seq: {topic: n}, data}, {type: topic, seq, data}
 // for topic in state/events/progress/session/health, {type: "dropped", counts, total},
 // {type: "ping", id}, {type: "result", id, ok, message, data}, {type: "error", code, message}.
@@ -20,8 +25,10 @@ export class LiveSocket {
     this.seq = {};
     this.gaps = 0;
     this.backoffMs = 500;
+    /** @type {Map<string, {resolve: (r: any) => void, reject: (e: Error) => void, frame?: string}>} */
     this.pending = new Map();
     this.nextId = 1;
+    this.pageKey = randomKey();
     this.closedByUs = false;
     this.stopped = false; // revoked / logged out: do not reconnect
   }
@@ -39,15 +46,17 @@ export class LiveSocket {
     ws.onopen = () => {
       this.backoffMs = 500;
       this._status("open");
+      // Commands left without an answer by the last socket: the same frames again.
+      for (const [, p] of this.pending) if (p.frame) ws.send(p.frame);
     };
     ws.onmessage = (ev) => this._onMessage(ev.data);
     ws.onclose = (ev) => {
-      for (const [, p] of this.pending) p.reject(new Error("connection closed"));
-      this.pending.clear();
       if (ev.code === 4003 || ev.code === 4001 || ev.code === 1008) {
         this.stopped = ev.code !== 1008 || this._refusedTwice();
       }
       if (this.stopped) {
+        for (const [, p] of this.pending) p.reject(new Error("connection closed"));
+        this.pending.clear();
         this._status("stopped", ev.code);
         return;
       }
@@ -115,39 +124,33 @@ export class LiveSocket {
     return true;
   }
 
-  /** Send a command; resolves with the server's result {ok, message, data}. */
+  /** Send a command; resolves with the server's result {ok, message, data}. A socket
+   * that closes first does not fail it: it is sent again on the next socket (above),
+   * and fails only when no answer came within ``timeoutMs``. */
   command(cmd, timeoutMs = 15000) {
-    const id = `c${this.nextId++}`;
+    const n = this.nextId++;
+    const id = `c${n}`;
+    const frame = JSON.stringify({ type: "command", id, idempotency_key: `${this.pageKey}-${n}`, command: cmd });
     return new Promise((resolve, reject) => {
-      if (!this.send({ type: "command", id, command: cmd })) {
+      if (!this.isOpen) {
         reject(new Error("not connected"));
         return;
       }
-      this.pending.set(id, { resolve, reject });
+      this.ws.send(frame);
+      this.pending.set(id, { resolve, reject, frame });
       setTimeout(() => {
         if (this.pending.has(id)) {
           this.pending.delete(id);
-          reject(new Error("no answer from the server"));
+          reject(new Error("no answer from the server (the log shows whether it ran)"));
         }
       }, timeoutMs);
     });
   }
+}
 
-  /** Send a questionnaire or any request with an id; resolves with the result. */
-  request(obj, timeoutMs = 15000) {
-    const id = `r${this.nextId++}`;
-    return new Promise((resolve, reject) => {
-      if (!this.send({ ...obj, id })) {
-        reject(new Error("not connected"));
-        return;
-      }
-      this.pending.set(id, { resolve, reject });
-      setTimeout(() => {
-        if (this.pending.has(id)) {
-          this.pending.delete(id);
-          reject(new Error("no answer from the server"));
-        }
-      }, timeoutMs);
-    });
-  }
+/** 24 random characters of [0-9a-f]: this page load's part of its commands' keys. */
+function randomKey() {
+  const bytes = new Uint8Array(12);
+  crypto.getRandomValues(bytes);
+  return Array.from(bytes, (b) => b.toString(16).padStart(2, "0")).join("");
 }
