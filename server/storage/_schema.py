@@ -11,12 +11,15 @@ which represents them exactly up to 2**53.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterable
 from dataclasses import dataclass
 
 from server.storage._errors import StorageSchemaError
 from server.storage._paths import validate_stream_name
 
+# The chunk tables' index names (``TableSpec.ddl``: "<table>_ix<i>").
+_INDEX_NAME = re.compile(r".*_ix[0-9]+")
 # Names a stream may not take: they are the session database's other tables.
 RESERVED_TABLES = frozenset(
     {
@@ -61,6 +64,13 @@ class StreamSchema:
         validate_stream_name(self.name)
         if self.name in RESERVED_TABLES or self.name.startswith("sqlite"):
             raise StorageSchemaError(f"stream name {self.name!r} is reserved")
+        if _INDEX_NAME.fullmatch(self.name):
+            # Tables and indexes share SQLite's namespace: "state_ix0" is the state
+            # table's first index (TableSpec.ddl), and creating the session failed.
+            raise StorageSchemaError(
+                f"stream name {self.name!r} is reserved: names ending in _ix<digits> are"
+                " the chunk tables' index names"
+            )
         names = [c.name for c in self.columns]
         if not names:
             raise StorageSchemaError(f"stream {self.name!r}: no columns declared")

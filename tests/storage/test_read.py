@@ -61,6 +61,13 @@ def test_unknown_stream_or_column_is_a_clear_error(store) -> None:
 def test_stream_schemas_are_validated() -> None:
     with pytest.raises(StorageSchemaError, match="reserved"):
         StreamSchema("events", (ColumnSpec("a", "1"),))
+    # A table may not take an index's name (SQLite: "there is already an index named
+    # state_ix0" when the session was created with streams "state" and "state_ix0").
+    for name in ("state_ix0", "events_ix12", "a_ix1"):
+        with pytest.raises(StorageSchemaError, match=f"{name}.*index names"):
+            StreamSchema(name, (ColumnSpec("a", "1"),))
+    for name in ("state_ix", "ix0", "state_ixa", "state_ix0b"):  # not index names: allowed
+        StreamSchema(name, (ColumnSpec("a", "1"),))
     with pytest.raises(StorageSchemaError, match="implicit"):
         StreamSchema("x", (ColumnSpec("t_s", "s"),))
     with pytest.raises(StorageSchemaError, match="duplicate"):
