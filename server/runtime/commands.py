@@ -16,7 +16,7 @@ Adding a command (one model per command, all in this module):
 2. add the class to the ``Command`` union (``COMMAND_TYPES`` is derived from it);
 3. if the participant may send it, add its type to ``_PARTICIPANT_ONLY`` (clinicians
    may send every other command; observers none);
-4. a ``case MyCommand():`` in ``Engine._dispatch`` (``server.runtime.engine``): its
+4. a ``case MyCommand():`` in ``apply_command`` (``server.runtime._dispatch``): its
    final ``assert_never`` makes mypy (``make test``) fail until the case exists.
 """
 

@@ -1,4 +1,5 @@
-"""The engine: owns the loop thread, the open session and the command handling.
+"""The engine: owns the loop thread, the open session and the command handling
+(``_command_handler``: role check, refusals, session swaps).
 
 Thread model (docs/runtime.md):
 
@@ -22,22 +23,19 @@ from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from pydantic import JsonValue
-
 from server.acquisition.keyboard import VirtualEmgInput
 from server.runtime._act_training import DatasetBuilder
-from server.runtime._activity import CommandRefusedError
-from server.runtime._allowed import AllowedCommand, SessionFacts, allowed_commands, refusal
+from server.runtime._allowed import AllowedCommand
 from server.runtime._answers import UnstoredAnswers, store_submission
 from server.runtime._clock import Clock, MonotonicClock
+from server.runtime._command_handler import CommandHandler, CommandSeam
 from server.runtime._config import EngineConfig
-from server.runtime._dispatch import apply_command
 from server.runtime._faults import FaultLog
 from server.runtime._gc import GcMonitor
 from server.runtime._gc import freeze as gc_freeze
 from server.runtime._health import HealthReporter, HealthWindow
 from server.runtime._intent import ControllerFactory, default_controller_factory
-from server.runtime._lifecycle import close_session, create_session, open_session
+from server.runtime._lifecycle import close_session
 from server.runtime._loop import LoopRunner, TickInfo
 from server.runtime._payload_health import loop_info
 from server.runtime._pump import PublishPump
@@ -48,14 +46,7 @@ from server.runtime._snapshot import closed_snapshot, open_snapshot, session_sum
 from server.runtime._sources import SourceFactory, make_source
 from server.runtime._ticker import Ticker
 from server.runtime._virtual_input import feed_virtual_input
-from server.runtime.commands import (
-    Command,
-    CommandResult,
-    CreateSession,
-    OpenSession,
-    Role,
-    is_allowed,
-)
+from server.runtime.commands import Command, CommandResult, Role
 from server.runtime.payloads import EngineHealth, EngineStats, Payload, Snapshot, make_event
 from server.runtime.ports import Publisher, Scene, SessionSummary, Trainer
 from server.storage import Answer, DataRoot
@@ -106,7 +97,7 @@ class Engine:
         self.faults = FaultLog(self._report_fault)
         # Questionnaire answers a storage failure kept in memory (server.runtime._answers).
         self.unstored = UnstoredAnswers()
-        self._deps = RunnerDeps(
+        deps = RunnerDeps(
             controller_factory=controller_factory or default_controller_factory,
             trainer=trainer,
             dataset_builder=dataset_builder or session_dataset,
@@ -116,7 +107,7 @@ class Engine:
             flush_s=cfg.flush_s,
             records_wake=cfg.records_wake,
         )
-        self._sources = SourceContext(
+        sources = SourceContext(
             factory=source_factory or make_source,
             clock=self.clock,
             config=self.config,
@@ -138,6 +129,15 @@ class Engine:
         # Tick p99 and missed deadlines of the last minute, published once a second.
         self.health = HealthWindow(self.loop)
         self._health_reporter = HealthReporter(self.health, self.clock.now, self._offer_health)
+        self._commands = CommandHandler(
+            CommandSeam(
+                lock=self._lock, command_lock=self._command_lock, clock=self.clock,
+                config=cfg, data_root=self.data_root, publish=self._publish,
+                faults=self.faults, deps=deps, sources=sources,
+                runner=lambda: self.runner, install=self._install,
+                loop_running=lambda: self.loop.running,
+            )
+        )  # fmt: skip
 
     # ----- life cycle -------------------------------------------------------------------
 
@@ -218,105 +218,21 @@ class Engine:
     def _offer_health(self, topic: str, payload: EngineHealth) -> None:
         self.pump.offer(topic, payload)
 
-    # ----- commands ---------------------------------------------------------------------
+    # ----- commands (server.runtime._command_handler) ------------------------------------
 
     def handle(self, command: Command, role: Role | str) -> CommandResult:
         """Apply ``command`` if ``role`` may send it; never raises (errors are results)."""
-        if not is_allowed(role, command.type):
-            return CommandResult(ok=False, message=f"role {role!s} may not send {command.type}")
-        try:
-            with self._command_lock:
-                return self._dispatch(command)
-        except CommandRefusedError as exc:
-            return CommandResult(ok=False, message=str(exc))
-        except (ValueError, OSError) as exc:
-            return CommandResult(ok=False, message=str(exc))
-        except Exception as exc:  # never into the API; logged for the developer
-            _log.exception("command %s failed", command.type)
-            return CommandResult(ok=False, message=f"internal error: {type(exc).__name__}: {exc}")
-
-    def _now(self) -> float:
-        """Session time for a command: the last simulated step (commands run between
-        ticks; the state machines must never see time go backwards)."""
-        runner = self.runner
-        return self.clock.now() if runner is None else runner.session.t_sim_s
-
-    def _current(self, command: Command) -> SessionRunner:
-        runner = self.runner
-        if runner is None:
-            raise CommandRefusedError("no session is open")
-        if command.session_id is not None and command.session_id != runner.session.session_id:
-            open_id = runner.session.session_id
-            raise CommandRefusedError(
-                f"session {command.session_id} is not the open session ({open_id})"
-            )
-        return runner
+        return self._commands.handle(command, role)
 
     def allowed_commands(self) -> list[AllowedCommand]:
         """What the clinician may send now, with the reason of each refusal."""
-        with self._lock:
-            runner = self.runner
-            if runner is None:
-                return allowed_commands(SessionFacts(open=False))
-            return runner.allowed_commands()
+        return self._commands.allowed_commands()
 
-    def _refusal(self, cmd: Command) -> str | None:
-        with self._lock:
-            runner = self.runner
-            facts = SessionFacts(open=False) if runner is None else runner.facts()
-        return refusal(facts, cmd)
-
-    def _dispatch(self, cmd: Command) -> CommandResult:
-        if not isinstance(cmd, CreateSession | OpenSession):
-            self._current(cmd)  # a stale tab naming another session learns that first
-        reason = self._refusal(cmd)  # the rule the snapshot shows, before anything starts
-        if reason is not None:
-            return CommandResult(ok=False, message=reason, data=self._brief())
-        if isinstance(cmd, CreateSession | OpenSession):
-            return self._swap_session(cmd)
-        runner = self._current(cmd)
-        message = apply_command(runner, cmd, lock=self._lock, now=self._now, sources=self._sources)
-        return self._ok(message)
-
-    def _ok(self, message: str) -> CommandResult:
-        return CommandResult(ok=True, message=message, data=self._brief())
-
-    def _brief(self) -> dict[str, JsonValue]:
-        runner = self.runner
-        if runner is None:
-            return {"phase": "idle"}
-        return {"session_id": runner.session.session_id, "phase": runner.phase}
-
-    def _swap_session(self, cmd: CreateSession | OpenSession) -> CommandResult:
-        old = self.runner
-        if old is not None and old.activity is not None:
-            raise CommandRefusedError(
-                f"{old.activity.phase} is running in the open session; abort it"
-            )
-        cfg = self.config
-        t0_s = self.clock.now()
-        if isinstance(cmd, CreateSession):
-            runner = create_session(
-                self.data_root, cfg.protocols_dir, cmd.participant_code, cmd.protocol,
-                runtime_meta=cfg.describe(), clock_t0_s=t0_s, publish=self._publish,
-                faults=self.faults, deps=self._deps,
-            )  # fmt: skip
-        else:
-            if old is not None and old.session.session_id == cmd.session_id:
-                return CommandResult(ok=True, message="already open", data=self._brief())
-            runner = open_session(
-                self.data_root, cmd.session_id, clock_t0_s=t0_s, publish=self._publish,
-                faults=self.faults, deps=self._deps,
-            )  # fmt: skip
+    def _install(self, runner: SessionRunner) -> None:
+        """Make ``runner`` the open session's (the command handler's swap)."""
         with self._lock:
             self.runner = runner
             self.ticker.reset()
-        if old is not None:
-            close_session(old)
-        if self.loop.running and self.config.gc_freeze:
-            gc_freeze()  # the new session's objects (protocol, store, plan) are long-lived
-        runner.session_changed(runner.session.time(self.clock.now()))
-        return self._ok(f"session {runner.session.session_id} open")
 
     # ----- other entry points -----------------------------------------------------------
 
@@ -348,7 +264,7 @@ class Engine:
         with self._command_lock:
             return store_submission(
                 self.runner, self.data_root, session_id, answers, lock=self._lock,
-                now=self._now, unstored=self.unstored, faults=self.faults,
+                now=self._commands.now, unstored=self.unstored, faults=self.faults,
                 timeout_s=self.config.answers_timeout_s,
             )  # fmt: skip
 
@@ -356,15 +272,7 @@ class Engine:
         self, session_id: str, questionnaire: str, occasion: int | None = None
     ) -> CommandResult:
         """The API stored a questionnaire's answers: let the runner continue."""
-        try:
-            with self._lock:
-                runner = self.runner
-                if runner is None or runner.session.session_id != session_id:
-                    raise CommandRefusedError(f"session {session_id!r} is not open")
-                runner.questionnaire_answered(self._now(), questionnaire, occasion)
-            return CommandResult(ok=True, message="questionnaire recorded", data=self._brief())
-        except CommandRefusedError as exc:
-            return CommandResult(ok=False, message=str(exc))
+        return self._commands.questionnaire_answered(session_id, questionnaire, occasion)
 
     def snapshot(self, session_id: str | None = None) -> Snapshot:
         """Full state for a (re)connecting client."""

@@ -19,7 +19,7 @@ PROTOCOLS = Path(__file__).resolve().parents[2] / "protocols"
 class Rig:
     """An engine with its doubles; ``cmd`` sends a clinician command and checks it."""
 
-    def __init__(self, tmp_path: Path, **config: Any) -> None:
+    def __init__(self, tmp_path: Path, *, reporter: Any = None, **config: Any) -> None:
         self.rec = Recorder()
         self.clock = FakeClock(t0_s=100.0)
         self.trainer = FakeTrainer()
@@ -37,6 +37,7 @@ class Rig:
             trainer=self.trainer,
             dataset_builder=lambda s: {"session_id": s.session_id},
             source_factory=self._source,
+            reporter=reporter,
         )
         self.hand = Hand(self.engine, self.rec)
 

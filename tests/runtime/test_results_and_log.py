@@ -4,7 +4,6 @@ test only needs the state after them."""
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import pytest
@@ -150,17 +149,15 @@ def test_a_form_waits_for_a_person_and_a_decline_closes_it(rig) -> None:
 def test_the_report_is_built_on_the_server_with_progress(tmp_path) -> None:
     built: list[str] = []
 
-    rig = Rig(tmp_path)
-
     def reporter(folder: Any, say: Any) -> Any:
         say("measures of 4 trials")
         built.append(folder.name)
         (folder / "report.html").write_text("<html>report</html>")
         return folder / "report.html"
 
+    # the seam Engine(..., reporter=); the analysis itself is tested elsewhere
+    rig = Rig(tmp_path, reporter=reporter)
     try:
-        # the seam Engine(..., reporter=) sets; the analysis itself is tested elsewhere
-        rig.engine._deps = dataclasses.replace(rig.engine._deps, reporter=reporter)
         rig.cmd(type="create_session", participant_code="P01", protocol="demo.toml")
         sid = rig.runner.session.session_id
         snap = rig.engine.snapshot()
