@@ -41,7 +41,7 @@ def _waiting_rig(tmp_path: Path, **config: Any) -> Rig:
     step = next(
         p for p in runner.session.plan if isinstance(p, QuestionnaireStep) and p.block_index == 2
     )
-    with rig.engine._lock:
+    with rig.engine.exclusive():
         runner.begin(Questionnaire(step, 0), runner.session.t_sim_s)
     return rig
 
