@@ -7,13 +7,10 @@
 // An entry with a `warning` needs the clinician's confirmation (the warning is the
 // question) and is then sent with `confirm: true`.
 
-import { getJSON } from "./api.js";
-import { $, S } from "./dash_common.js";
+import { byId, getJSON } from "./api.js";
+import { S } from "./dash_common.js";
 
-/**
- * @typedef {{command: string, args?: Record<string, unknown>, allowed: boolean,
- *            reason?: string | null, warning?: string | null}} Allowed
- */
+/** @typedef {import("./messages.js").AllowedCommand} Allowed */
 
 /** @type {Allowed[] | null} null until the server has said anything */
 let allowed = null;
@@ -36,7 +33,7 @@ export function entryFor(command, args = {}) {
 export function argsOf(b) {
   const type = b.dataset.cmd || "";
   if (type === "train") return { method: b.dataset.method };
-  if (type === "start_block") return { index: Number(/** @type {HTMLSelectElement} */ ($("block-index")).value || 0) };
+  if (type === "start_block") return { index: Number(byId("block-index", HTMLSelectElement).value || 0) };
   return {};
 }
 
@@ -59,14 +56,14 @@ export function renderButtons() {
     else delete b.dataset.confirm;
   });
   // The block selector: each block's own entry (completed, model missing, ...).
-  const sel = /** @type {HTMLSelectElement} */ ($("block-index"));
+  const sel = byId("block-index", HTMLSelectElement);
   for (const o of sel.options) {
     const e = entryFor("start_block", { index: Number(o.value) });
     o.title = e && !e.allowed ? e.reason || "" : "";
   }
   // The next protocol step, in words: what it is and, if refused, why.
   const nxt = entryFor("next_step");
-  const why = $("next-why");
+  const why = document.getElementById("next-why");
   if (why) why.textContent = nxt && !nxt.allowed && S.open ? nxt.reason || "" : "";
 }
 

@@ -1,12 +1,19 @@
+// @ts-check
 // Side lists of the dashboard: sessions, participant/observer links, exports, protocols.
 
-import { el, getJSON, postJSON } from "./api.js";
+import { byId, el, errorText, getJSON, postJSON } from "./api.js";
 import { $, S, hooks, message } from "./dash_common.js";
+
+/** @typedef {import("./messages.js").SessionRow} SessionRow */
+/** @typedef {import("./messages.js").ParticipantRow} ParticipantRow */
+/** @typedef {import("./messages.js").LinkRow} LinkRow */
+/** @typedef {import("./messages.js").ExportRow} ExportRow */
 
 // ---------------------------------------------------------------- sessions, links, exports
 
 export async function refreshSessions() {
   try {
+    /** @type {[SessionRow[], ParticipantRow[]]} */
     const [sessions, participants] = await Promise.all([getJSON("/api/sessions"), getJSON("/api/participants")]);
     const list = $("sessions");
     list.replaceChildren();
@@ -25,13 +32,14 @@ export async function refreshSessions() {
     const dl = $("participant-codes");
     dl.replaceChildren(...participants.map((p) => el("option", { value: p.code })));
   } catch (e) {
-    message("cmd-msg", `Could not load sessions: ${e.message}`, "bad");
+    message("cmd-msg", `Could not load sessions: ${errorText(e)}`, "bad");
   }
 }
 
 export async function refreshLinks() {
   try {
     const q = S.sessionId ? `?session_id=${encodeURIComponent(S.sessionId)}` : "";
+    /** @type {LinkRow[]} */
     const links = await getJSON(`/api/links${q}`);
     const box = $("links");
     box.replaceChildren();
@@ -43,7 +51,7 @@ export async function refreshLinks() {
       const open = el("a", { class: "button small", href: l.url, target: "_blank", rel: "noreferrer noopener", text: "Open" });
       const revoke = el("button", { type: "button", class: "small danger", text: "Revoke", onclick: async () => {
         if (!confirm(`Revoke this ${l.role} link? Anyone using it is disconnected.`)) return;
-        try { await postJSON(`/api/links/${l.id}/revoke`); refreshLinks(); } catch (e) { message("cmd-msg", e.message, "bad"); }
+        try { await postJSON(`/api/links/${l.id}/revoke`); refreshLinks(); } catch (e) { message("cmd-msg", errorText(e), "bad"); }
       } });
       const state = l.active ? (l.role === "participant" ? (l.confirmed_utc ? "started" : "not started") : "active") : "revoked";
       box.append(el("div", { class: `link-row${l.active ? "" : " revoked"}`, "data-role": l.role },
@@ -55,7 +63,7 @@ export async function refreshLinks() {
     }
     if (!box.children.length) box.append(el("p", { class: "empty", text: "No links yet." }));
   } catch (e) {
-    message("cmd-msg", `Could not load links: ${e.message}`, "bad");
+    message("cmd-msg", `Could not load links: ${errorText(e)}`, "bad");
   }
 }
 
@@ -64,6 +72,7 @@ export async function refreshExports() {
   list.replaceChildren();
   if (!S.sessionId) return;
   try {
+    /** @type {ExportRow[]} */
     const files = await getJSON(`/api/sessions/${S.sessionId}/exports`);
     for (const f of files.slice(0, 8)) {
       list.append(el("li", {},
@@ -75,9 +84,10 @@ export async function refreshExports() {
 
 export async function loadProtocols() {
   try {
+    /** @type {string[]} protocol file names */
     const names = await getJSON("/api/protocols");
-    const sel = $("new-protocol");
+    const sel = byId("new-protocol", HTMLSelectElement);
     sel.replaceChildren(...names.map((n) => el("option", { value: n, text: n.replace(/\.toml$/, "") })));
     if (names.includes("paper.toml")) sel.value = "paper.toml";
-  } catch (e) { message("cmd-msg", e.message, "bad"); }
+  } catch (e) { message("cmd-msg", errorText(e), "bad"); }
 }

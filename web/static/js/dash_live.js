@@ -1,10 +1,15 @@
 // @ts-check
 // Live panels of the dashboard: signal bars, progress bars, strip charts, trials, events.
 
-import { el, fmtNum, getJSON } from "./api.js";
+import { byId, el, errorText, fmtNum, getJSON, query } from "./api.js";
 import { $, S, hooks, message, setProgress } from "./dash_common.js";
 import { logEvent } from "./dash_log.js";
 import { addChart } from "./stripchart.js";
+
+/** @typedef {import("./messages.js").StateFrame} StateFrame */
+/** @typedef {import("./messages.js").Progress} Progress */
+/** @typedef {import("./messages.js").LiveEvent} LiveEvent */
+/** @typedef {import("./messages.js").TrialRow} TrialRow */
 
 // ---------------------------------------------------------------- charts
 
@@ -30,6 +35,7 @@ export const charts = {
 
 // ---------------------------------------------------------------- signal bars
 
+/** One bar per EMG channel (the extensor and flexor channels marked). @param {number} n */
 export function buildBars(n) {
   const box = $("bars");
   box.replaceChildren();
@@ -48,27 +54,31 @@ export function buildBars(n) {
   S.rmsMax = new Array(n).fill(1);
 }
 
+/** @param {(number | null)[] | undefined} rms  per channel (null: not finite)
+ * @param {(string[] | undefined)[] | null | undefined} flags  the signal check's, per channel */
 export function updateBars(rms, flags) {
   if (!Array.isArray(rms) || rms.length === 0) return;
   if ($("bars").children.length !== rms.length) buildBars(rms.length);
-  const peak = Math.max(...rms.map((v) => (Number.isFinite(v) ? v : 0)), 1e-9);
+  const peak = Math.max(...rms.map((v) => (typeof v === "number" && Number.isFinite(v) ? v : 0)), 1e-9);
   for (let i = 0; i < rms.length; i++) {
     // Scale: a slowly decaying maximum over all channels, so bars stay comparable.
     S.rmsMax[i] = Math.max(peak, S.rmsMax[i] * 0.995, 1e-9);
     const bar = $(`bar-${i}`);
     const v = rms[i];
-    bar.querySelector(".fill").style.height = `${Math.min(100, (100 * (v || 0)) / S.rmsMax[i])}%`;
-    bar.querySelector(".val").textContent = Number.isFinite(v) ? v.toFixed(v < 10 ? 2 : 1) : "—";
+    query(bar, ".fill", HTMLElement).style.height = `${Math.min(100, (100 * (v || 0)) / S.rmsMax[i])}%`;
+    query(bar, ".val", HTMLElement).textContent = typeof v === "number" && Number.isFinite(v) ? v.toFixed(v < 10 ? 2 : 1) : "—";
     if (flags) {
       const f = flags[i] || [];
       bar.classList.toggle("flagged", f.length > 0);
-      bar.querySelector(".flag").textContent = f.join(", ").replace("_", " ");
+      query(bar, ".flag", HTMLElement).textContent = f.join(", ").replace("_", " ");
     }
   }
 }
 
 // ---------------------------------------------------------------- progress bars
 
+/** A "progress" message (or one of the snapshot's): its row of the Progress card.
+ * @param {Progress} p */
 export function onProgress(p) {
   if (!p || typeof p !== "object") return;
   if (p.kind === "calibration") {
@@ -86,7 +96,7 @@ export function onProgress(p) {
     // (the clinician's, or a rejected repetition), and the row went done and back. The
     // step's end says done (acquisition_end below; steps done after a reload).
     setProgress("p-acquisition", y ? x / y : 0, `Repetition ${x} of ${y}${ax}${lvl}`);
-    $("acq-redo-hint")?.remove();
+    document.getElementById("acq-redo-hint")?.remove();
   } else if (p.kind === "training") {
     const id = `p-train-${p.method}`;
     const ev = p.evaluations ?? p.n_evaluations;
@@ -107,7 +117,7 @@ export function onProgress(p) {
       ? `signal check · ${fmtNum(p.remaining_s, 0)} s left` : "EMG RMS per channel";
   } else if (p.kind === "report") {
     // The analysis runs on the server; its status stays visible until it ends.
-    const link = /** @type {HTMLAnchorElement} */ ($("report-link"));
+    const link = byId("report-link", HTMLAnchorElement);
     if (p.state === "done" && p.url) {
       link.href = p.url;
       link.hidden = false;
@@ -119,7 +129,7 @@ export function onProgress(p) {
       $("export-msg").className = "message";
     }
   } else if (p.kind === "block") {
-    if (p.waiting_for === "participant") $("p-block").querySelector("[data-text]").textContent = "waiting for the participant";
+    if (p.waiting_for === "participant") query($("p-block"), "[data-text]", HTMLElement).textContent = "waiting for the participant";
   }
 }
 
@@ -127,14 +137,14 @@ export function onProgress(p) {
 
 /** One attempt of a trial: the stored row (end_t_s) and the live event (t_s) end at the
  * same session time, so that is the key (an aborted and a repeated attempt differ). */
-function trialKey(t) {
+function trialKey(/** @type {TrialRow} */ t) {
   const end = t.end_t_s ?? t.t_s;
   return `${t.block_index}/${t.trial_index}/${typeof end === "number" ? end.toFixed(3) : ""}`;
 }
 
 export function clearTrials() {
   S.trialsShown.clear();
-  $("trials").querySelector("tbody").replaceChildren();
+  query($("trials"), "tbody", HTMLTableSectionElement).replaceChildren();
   $("trials-empty").hidden = false;
   $("trials-summary").textContent = "";
 }
@@ -144,22 +154,28 @@ export async function loadTrials() {
   const sid = S.sessionId;
   if (!sid) return;
   try {
+    /** @type {{channels?: {extensor: number, flexor: number} | null, n_channels?: number | null,
+     *          report?: boolean}} GET /api/sessions/{id} */
     const detail = await getJSON(`/api/sessions/${sid}`);
     if (detail.channels) {
       S.channels = detail.channels;
       buildBars(detail.n_channels || 8);
     }
-    $("report-link").hidden = !detail.report;
-    $("report-link").href = `/sessions/${sid}/report`;
+    const link = byId("report-link", HTMLAnchorElement);
+    link.hidden = !detail.report;
+    link.href = `/sessions/${sid}/report`;
+    /** @type {TrialRow[]} */
     const trials = await getJSON(`/api/sessions/${sid}/trials`);
     if (sid !== S.sessionId) return;
     trials.sort((a, b) => (a.end_t_s ?? 0) - (b.end_t_s ?? 0));
     for (const t of trials) addTrial(t, false);
   } catch (e) {
-    message("cmd-msg", `Could not load trials: ${e.message}`, "bad");
+    message("cmd-msg", `Could not load trials: ${errorText(e)}`, "bad");
   }
 }
 
+/** A row of the trials table (newest first), once per attempt.
+ * @param {TrialRow} t a stored trial or a trial_end event @param {boolean} fresh just ended */
 export function addTrial(t, fresh) {
   const key = trialKey(t);
   if (S.trialsShown.has(key)) return;
@@ -176,7 +192,7 @@ export function addTrial(t, fresh) {
     el("td", {}, el("span", { class: `badge ${ok ? "ok" : aborted ? "" : "bad"}`, text: aborted ? "aborted (repeated)" : t.outcome })),
     el("td", { class: "num", text: fmtNum(elapsed, 2) }),
     el("td", { class: "num", text: near ?? "—" }));
-  const body = $("trials").querySelector("tbody");
+  const body = query($("trials"), "tbody", HTMLTableSectionElement);
   body.prepend(row);
   $("trials-empty").hidden = true;
   const rows = [...body.children];
@@ -187,6 +203,7 @@ export function addTrial(t, fresh) {
     + (nAborted ? ` · ${nAborted} aborted attempt${nAborted === 1 ? "" : "s"} (repeated)` : "");
 }
 
+/** @param {LiveEvent} e */
 export function addEvent(e) {
   if (!e || typeof e.kind !== "string") return;
   logEvent(e);
@@ -208,6 +225,7 @@ export function addEvent(e) {
 
 // ---------------------------------------------------------------- live frames
 
+/** @param {StateFrame | null | undefined} f */
 export function onState(f) {
   if (!f) return;
   const t = f.t_s;

@@ -9,14 +9,15 @@
 // Fault events are the runtime's {kind: "fault", fault, message, count, since_last}
 // plus events named *_failed, source_stalled and source_lost.
 
-import { el, fmtTime } from "./api.js";
+import { byId, el, fmtTime, query } from "./api.js";
 import { $ } from "./dash_common.js";
 
 const MAX_EVENTS = 600;
 // Events that say nothing to a clinician on their own (their effect is shown elsewhere).
 const QUIET = new Set(["activity_end"]);
 
-/** One line per fault kind: what happened and what it means for the data. */
+/** One line per fault kind: what happened and what it means for the data.
+ * @type {Record<string, string>} */
 const EXPLAIN = {
   catchup_limited: "The 1 kHz loop fell behind real time (busy machine) and skipped ahead; those steps' timing is approximate.",
   controller: "The intent model or controller raised an error; the plant held its last signals.",
@@ -32,7 +33,7 @@ const EXPLAIN = {
   training_failed: "Training stopped with an error; no model was stored.",
 };
 
-/** @typedef {{kind: string, t_s?: number, [k: string]: any}} Ev */
+/** @typedef {import("./messages.js").LiveEvent} Ev */
 /** @type {Ev[]} */
 let events = [];
 /** @type {Map<string, {count: number, last_t: number | null, message: string}>} */
@@ -92,6 +93,7 @@ export function resetLog(counts) {
 export function logEvent(e) {
   if (!e || typeof e.kind !== "string" || QUIET.has(e.kind)) return;
   const t = typeof e.t_s === "number" ? e.t_s : events.length ? events[events.length - 1].t_s ?? 0 : 0;
+  /** @type {Ev} */
   const ev = { ...e, t_s: t };
   // Sorted insert (events can arrive out of order: snapshot, reconnect, several sources).
   let i = events.length;
@@ -131,8 +133,8 @@ function render() {
       el("span", { class: "d", text: explain(k), title: f.message || explain(k) }))));
   sum.hidden = faults.size === 0;
 
-  const filter = /** @type {HTMLSelectElement} */ ($("log-filter")).value;
-  const needle = /** @type {HTMLInputElement} */ ($("log-search")).value.trim().toLowerCase();
+  const filter = byId("log-filter", HTMLSelectElement).value;
+  const needle = byId("log-search", HTMLInputElement).value.trim().toLowerCase();
   const log = $("log");
   const box = log.parentElement;
   const atBottom = !box || box.scrollHeight - box.scrollTop - box.clientHeight < 30;
@@ -155,9 +157,10 @@ function render() {
     if (fault && last && last.kind === kind) {
       // Collapse consecutive reports of one fault kind into one row with the count.
       last.n += e.kind === "fault" ? +e.since_last || 1 : 1;
-      last.li.querySelector(".n").textContent = `×${last.n}`;
+      query(last.li, ".n", HTMLElement).textContent = `×${last.n}`;
       continue;
     }
+    /** @type {HTMLLIElement} */
     const li = el("li", { class: fault ? "fault" : "", "data-kind": e.kind, "data-t": e.t_s },
       el("span", { class: "t", text: fmtTime(e.t_s) }),
       el("span", { class: "k", text: (fault ? kind : e.kind).replaceAll("_", " ") }),

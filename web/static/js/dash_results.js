@@ -6,9 +6,9 @@
 // computes nothing of its own.
 
 import { el } from "./api.js";
-import { $ } from "./dash_common.js";
 
 // Events that end a step and carry its result (the payload, or its `result` field).
+/** @type {Record<string, string>} */
 const RESULT_EVENTS = {
   signal_check_done: "Signal check",
   calibration_done: "Calibration",
@@ -19,6 +19,7 @@ const RESULT_EVENTS = {
   report_done: "Report",
 };
 const SKIP = new Set(["kind", "t_s", "session_id", "plan", "trial_index"]);
+/** @type {[string, string][]} suffix, unit */
 const UNITS = [["_rad_s", "rad/s"], ["_rad", "rad"], ["_deg", "°"], ["_nm", "N·m"], ["_s", "s"], ["_hz", "Hz"], ["_bits", "bits"], ["_percent", "%"]];
 
 /** @type {Map<string, {title: string, data: Record<string, any>}>} */
@@ -35,11 +36,11 @@ function label(k) {
   return k.replaceAll("_", " ");
 }
 
-/** @param {any} v */
+/** @param {any} v @returns {string} */
 function fmt(v) {
   if (typeof v === "number") return Number.isInteger(v) ? String(v) : v.toPrecision(3);
   if (typeof v === "boolean") return v ? "yes" : "no";
-  if (Array.isArray(v)) return v.map((x, i) => `ch${i + 1} ${fmt(x)}`).join(" · ");
+  if (Array.isArray(v)) return v.map((/** @type {unknown} */ x, i) => `ch${i + 1} ${fmt(x)}`).join(" · ");
   return String(v);
 }
 
@@ -69,11 +70,11 @@ function table(data) {
 }
 
 function render() {
-  const box = $("results");
+  const box = document.getElementById("results");
   if (!box) return;
   box.replaceChildren(...[...results.entries()].map(([key, r]) =>
     el("section", { class: "result", "data-result": key }, el("h3", { text: r.title }), table(r.data))));
-  const empty = $("results-empty");
+  const empty = document.getElementById("results-empty");
   if (empty) empty.hidden = results.size > 0;
 }
 

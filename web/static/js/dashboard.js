@@ -4,7 +4,7 @@
 // commands go over the same socket (fallback: POST /api/commands); everything else is JSON.
 // Panels live in dash_live.js (signals, progress, trials, events) and dash_lists.js.
 
-import { el, fmtNum, getJSON, postJSON } from "./api.js";
+import { byId, el, errorText, fmtNum, getJSON, postJSON } from "./api.js";
 import { $, S, hooks, message, setProgress } from "./dash_common.js";
 import { loadProtocols, refreshExports, refreshLinks, refreshSessions } from "./dash_lists.js";
 import { argsOf, entryFor, refreshAllowedSoon, renderButtons, setAllowed } from "./dash_controls.js";
@@ -14,6 +14,13 @@ import { onResultEvent, renderResults, resetResults } from "./dash_results.js";
 import { LiveSocket } from "./ws.js";
 import { renderHealth, setResync } from "./dash_health.js";
 
+/** @typedef {import("./messages.js").PlanStep} PlanStep */
+/** @typedef {import("./messages.js").TrialsStep} TrialsStep */
+/** @typedef {import("./messages.js").SessionInfo} SessionInfo */
+/** @typedef {import("./messages.js").Snapshot} Snapshot */
+/** @typedef {import("./messages.js").CommandResult} CommandResult */
+
+/** @type {Record<string, string>} */
 const PHASE_TEXT = {
   idle: "No session open",
   setup: "Choose an EMG source",
@@ -30,7 +37,9 @@ const PHASE_TEXT = {
 };
 const RUNNING = new Set(["signal_check", "calibration", "acquisition", "training", "instructions", "block", "questionnaire"]);
 // Which Progress row a done plan step fills (after a reload the steps say what is done).
+/** @type {Record<string, string>} */
 const STEP_ROW = { calibration: "p-calibration", acquisition: "p-acquisition" };
+/** @type {Record<string, [string, string]>} the source's one setting: [key, label] */
 const SOURCE_PARAM = {
   lsl: ["name", "LSL stream name (optional)"],
   replay: ["file", "recording under recordings/"],
@@ -39,6 +48,7 @@ const SOURCE_PARAM = {
 
 // ---------------------------------------------------------------- plan and controls
 
+/** The plan list's two lines for a step. @param {PlanStep} s @returns {[string, string]} */
 function stepText(s) {
   switch (s.kind) {
     case "signal_check": return ["Signal check", `${fmtNum(s.duration_s, s.duration_s < 10 ? 1 : 0)} s`];
@@ -51,7 +61,7 @@ function stepText(s) {
       return [s.block_name, `${s.block_kind.replace("_", " ")} · ${range}${s.force_field ? " · force field" : ""}`];
     }
     case "questionnaire": return [`Questionnaire (${s.ref})`, `${s.block_name}, after trial ${s.after_trial}`];
-    default: return [s.kind, ""];
+    default: return [/** @type {{kind: string}} */ (s).kind, ""]; // a kind this page does not know
   }
 }
 
@@ -75,9 +85,10 @@ function renderPlan() {
       el("span", { class: "sr-only", text: done ? "done" : cls === "current" ? "running" : "" })));
   }
   $("plan-summary").textContent = S.plan.length ? `${S.stepsDone.size} of ${S.plan.length} steps done` : "";
+  /** @type {Map<number, TrialsStep>} */
   const blocks = new Map();
   for (const s of S.plan) if (s.kind === "trials" && !blocks.has(s.block_index)) blocks.set(s.block_index, s);
-  const sel = $("block-index");
+  const sel = byId("block-index", HTMLSelectElement);
   const keep = sel.value;
   sel.replaceChildren();
   for (const [i, s] of blocks) {
@@ -89,7 +100,7 @@ function renderPlan() {
   const act = S.activity;
   const runningBlock = act && act.block_index != null && (S.phase === "block" || S.phase === "instructions" || S.phase === "questionnaire" || S.phase === "paused")
     ? String(act.block_index) : null;
-  const nxt = S.plan.find((x) => x.kind === "trials" && !S.stepsDone.has(x.index));
+  const nxt = /** @type {TrialsStep | undefined} */ (S.plan.find((x) => x.kind === "trials" && !S.stepsDone.has(x.index)));
   const auto = runningBlock ?? (nxt ? String(nxt.block_index) : null);
   if (runningBlock !== null) S.blockPicked = false;
   if (S.blockPicked && keep && [...sel.options].some((o) => o.value === keep)) sel.value = keep;
@@ -102,7 +113,7 @@ function renderStepsDone() {
   for (const st of S.plan) {
     if (!S.stepsDone.has(st.index)) continue;
     const id = st.kind === "training" ? `p-train-${st.method}` : STEP_ROW[st.kind];
-    const box = id && $(id);
+    const box = id && document.getElementById(id);
     if (box && !box.classList.contains("done")) setProgress(id, 1, "done", "done");
   }
 }
@@ -113,8 +124,8 @@ function renderControls() {
   const running = RUNNING.has(phase);
   const paused = phase === "paused";
   renderButtons(); // enabled from the server's allowed_commands only
-  $("new-participant-link").disabled = !open;
-  $("export").disabled = !S.sessionId;
+  byId("new-participant-link", HTMLButtonElement).disabled = !open;
+  byId("export", HTMLButtonElement).disabled = !S.sessionId;
   $("phase").textContent = PHASE_TEXT[phase] || phase;
   const tp = $("top-phase");
   tp.hidden = !open;
@@ -122,7 +133,8 @@ function renderControls() {
   tp.className = `pill ${paused ? "warn" : running ? "info" : phase === "done" ? "ok" : ""}`;
 }
 
-let sessionsTimer = null;
+/** @type {number | undefined} */
+let sessionsTimer;
 function refreshSessionsSoon() {
   clearTimeout(sessionsTimer);
   sessionsTimer = setTimeout(() => {
@@ -131,6 +143,7 @@ function refreshSessionsSoon() {
   }, 300);
 }
 
+/** @param {SessionInfo} msg */
 function applySession(msg) {
   // The "session" topic and the snapshot share these keys (SessionRunner.describe).
   if (msg.phase && msg.phase !== S.phase) refreshSessionsSoon();
@@ -152,7 +165,8 @@ function applySession(msg) {
   } else if (msg.questionnaire) {
     pill.hidden = false;
     pill.className = "pill info";
-    pill.textContent = `questionnaire ${msg.questionnaire.id} (block ${msg.questionnaire.block_index + 1})`;
+    const q = msg.questionnaire;
+    pill.textContent = `questionnaire ${q.id}${q.block_index != null ? ` (block ${q.block_index + 1})` : ""}`;
   } else pill.hidden = true;
   if (msg.n_trials) {
     const i = msg.trial_index == null ? msg.n_trials : msg.trial_index;
@@ -166,10 +180,11 @@ function applySession(msg) {
 
 // ---------------------------------------------------------------- snapshot
 
+/** @param {Snapshot} d */
 function onSnapshot(d) {
   // Every (re)connect and reload: the whole view is rebuilt from this one snapshot.
   S.open = !!d.open;
-  S.sessionId = d.open ? d.session_id : S.sessionId;
+  S.sessionId = d.open ? d.session_id ?? null : S.sessionId;
   S.phase = d.open ? d.phase : "idle";
   renderHealth(d.health);
   $("top-session").textContent = d.open ? `session ${d.session_id}` : "no session open";
@@ -217,13 +232,17 @@ async function refreshSessionInfo() {
 
 // ---------------------------------------------------------------- commands
 
+/** Send a command (the open session's id added), show its answer, return it.
+ * @param {Record<string, unknown> & {type: string}} cmd @returns {Promise<CommandResult>} */
 async function send(cmd) {
   if (S.sessionId && !["create_session", "open_session"].includes(cmd.type)) cmd.session_id = S.sessionId;
   message("cmd-msg", `${cmd.type.replaceAll("_", " ")}…`);
+  /** @type {CommandResult} */
   let result;
   try {
     result = live.isOpen ? await live.command(cmd) : await postJSON("/api/commands", cmd);
-  } catch (e) {
+  } catch (caught) {
+    const e = /** @type {import("./api.js").HttpError} */ (caught);
     result = { ok: false, message: e.body ? e.body.message || e.message : e.message };
   }
   message("cmd-msg", result.message || (result.ok ? "done" : "refused"), result.ok ? "ok" : "bad");
@@ -233,10 +252,11 @@ async function send(cmd) {
   return result;
 }
 
-document.querySelectorAll("[data-cmd]").forEach((b) => {
+document.querySelectorAll("[data-cmd]").forEach((node) => {
+  const b = /** @type {HTMLButtonElement} */ (node);
   b.addEventListener("click", () => {
-    const type = b.dataset.cmd;
-    /** @type {Record<string, any>} */
+    const type = b.dataset.cmd || "";
+    /** @type {Record<string, unknown> & {type: string}} */
     const cmd = { type, ...argsOf(b) };
     // The server's warning is the question; confirmed commands carry confirm: true.
     const warning = entryFor(type, argsOf(b))?.warning;
@@ -252,9 +272,10 @@ document.querySelectorAll("[data-cmd]").forEach((b) => {
       Object.assign(cmd, { questionnaire_id: q.id, block_index: q.block_index, occasion: q.occasion || 0 });
     }
     if (type === "select_source") {
-      cmd.kind = $("source-kind").value;
-      const p = SOURCE_PARAM[cmd.kind];
-      const v = $("source-param").value.trim();
+      const kind = byId("source-kind", HTMLSelectElement).value;
+      cmd.kind = kind;
+      const p = SOURCE_PARAM[kind];
+      const v = byId("source-param", HTMLInputElement).value.trim();
       cmd.settings = p && v ? { [p[0]]: v } : {};
     }
     send(cmd);
@@ -262,8 +283,8 @@ document.querySelectorAll("[data-cmd]").forEach((b) => {
 });
 
 $("source-kind").addEventListener("change", () => {
-  const p = SOURCE_PARAM[$("source-kind").value];
-  const input = $("source-param");
+  const p = SOURCE_PARAM[byId("source-kind", HTMLSelectElement).value];
+  const input = byId("source-param", HTMLInputElement);
   input.hidden = !p;
   if (p) {
     input.placeholder = p[1];
@@ -273,27 +294,27 @@ $("source-kind").addEventListener("change", () => {
 
 $("new-session").addEventListener("submit", async (ev) => {
   ev.preventDefault();
-  const code = $("new-code").value.trim();
+  const code = byId("new-code", HTMLInputElement).value.trim();
   if (!/^[A-Za-z0-9]{1,32}$/.test(code)) {
     message("cmd-msg", "Participant code: 1–32 letters or digits.", "bad");
     $("new-code").focus();
     return;
   }
-  const r = await send({ type: "create_session", participant_code: code, protocol: $("new-protocol").value });
-  if (r.ok) $("new-code").value = "";
+  const r = await send({ type: "create_session", participant_code: code, protocol: byId("new-protocol", HTMLSelectElement).value });
+  if (r.ok) byId("new-code", HTMLInputElement).value = "";
 });
 
 $("new-participant-link").addEventListener("click", async () => {
   try {
     await postJSON("/api/links", { role: "participant", session_id: S.sessionId });
     refreshLinks();
-  } catch (e) { message("cmd-msg", e.message, "bad"); }
+  } catch (e) { message("cmd-msg", errorText(e), "bad"); }
 });
 $("new-observer-link").addEventListener("click", async () => {
   try {
     await postJSON("/api/links", { role: "observer", session_id: null });
     refreshLinks();
-  } catch (e) { message("cmd-msg", e.message, "bad"); }
+  } catch (e) { message("cmd-msg", errorText(e), "bad"); }
 });
 $("refresh-sessions").addEventListener("click", refreshSessions);
 $("block-index").addEventListener("change", () => {
@@ -302,15 +323,15 @@ $("block-index").addEventListener("change", () => {
 });
 
 $("export").addEventListener("click", async () => {
-  const btn = $("export");
+  const btn = byId("export", HTMLButtonElement);
   btn.disabled = true;
   message("export-msg", "Exporting…");
   try {
-    const r = await postJSON(`/api/sessions/${S.sessionId}/exports`, { format: $("export-format").value });
+    const r = await postJSON(`/api/sessions/${S.sessionId}/exports`, { format: byId("export-format", HTMLSelectElement).value });
     message("export-msg", `Written ${r.name}`, "ok");
     refreshExports();
   } catch (e) {
-    message("export-msg", e.message, "bad");
+    message("export-msg", errorText(e), "bad");
   } finally {
     btn.disabled = !S.sessionId;
   }
@@ -322,6 +343,7 @@ $("export").addEventListener("click", async () => {
 const live = new LiveSocket("/ws/clinician", {
   status(s) {
     const c = $("conn");
+    /** @type {Record<string, [string, string]>} */
     const map = { open: ["live", "ok"], connecting: ["connecting", "warn"], closed: ["reconnecting", "warn"], stopped: ["logged out", "bad"] };
     const [text, cls] = map[s] || [s, ""];
     c.textContent = text;

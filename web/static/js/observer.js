@@ -2,11 +2,15 @@
 // Observer page: read-only live plots and a summary; the 3D view is viser's own page in
 // the iframe (relayed by the server behind the same token). Nothing is ever sent but pong.
 
-import { fmtNum } from "./api.js";
+import { byId, fmtNum } from "./api.js";
 import { addChart } from "./stripchart.js";
 import { LiveSocket } from "./ws.js";
 
-const $ = (id) => document.getElementById(id);
+/** @typedef {import("./messages.js").StateFrame} StateFrame */
+
+/** An element of the observer page's template by id (api.js byId).
+ * @param {string} id @returns {HTMLElement} */
+const $ = (id) => byId(id, HTMLElement);
 const token = $("observer").dataset.token;
 const box = $("charts");
 const charts = {
@@ -26,6 +30,7 @@ const charts = {
   ], { min: 0, minSpan: 1 }),
 };
 
+/** @param {StateFrame | null | undefined} f */
 function onState(f) {
   if (!f) return;
   const t = f.t_s;
@@ -41,6 +46,7 @@ function onState(f) {
   $("now-kd").textContent = `${fmtNum(f.k_nm_rad)} / ${fmtNum(f.d_nm_s_rad, 2)}`;
 }
 
+/** @param {{open?: boolean, session_id?: string | null, phase?: string}} d */
 function setSession(d) {
   const open = !!d.open || !!d.session_id;
   $("top-session").textContent = open && d.session_id ? `session ${d.session_id}` : "waiting for a session";

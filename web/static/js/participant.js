@@ -18,14 +18,22 @@
 // (every drawn frame and every fit), data-phase, and data-task-shown, the last trial
 // index acknowledged.
 
+import { byId } from "./api.js";
 import { TaskCanvas } from "./task_canvas.js";
 import { VirtualEmg } from "./virtual_emg.js";
 import { LiveSocket } from "./ws.js";
 
-const canvas = /** @type {HTMLCanvasElement} */ (document.getElementById("task"));
+/** @typedef {import("./messages.js").StateFrame} StateFrame */
+/** @typedef {import("./messages.js").SessionInfo} SessionInfo */
+/** A frame's positions as received [deg] (null: not shown), with its arrival time.
+ * @typedef {{t_s: number, recv: number, q: number | null, target: number | null,
+ *            cue: number | null}} Kept */
+
+const canvas = byId("task", HTMLCanvasElement);
 const token = canvas.dataset.token || "";
 const view = new TaskCanvas(canvas);
 
+/** @type {Record<string, string>} */
 const LEVEL_TEXT = {
   relaxed: "Keep your muscles relaxed",
   medium: "Medium co-contraction",
@@ -36,10 +44,15 @@ const LEVEL_TEXT = {
 
 const L = {
   phase: "waiting",
+  /** @type {SessionInfo | null} the session messages merged */
   session: null,
-  prev: null, // {t_s, recv_ms, q, target, cue}
+  /** @type {Kept | null} */
+  prev: null,
+  /** @type {Kept | null} */
   cur: null,
-  frame: null, // latest raw frame
+  /** @type {StateFrame | null} latest raw frame */
+  frame: null,
+  /** @type {string | null} */
   questionnaireUrl: null,
   connected: false,
   /** @type {number | undefined} last trial index acknowledged with task_shown */
@@ -47,6 +60,7 @@ const L = {
   ackedAt: -Infinity, // performance.now() of the last task_shown sent
 };
 
+/** @param {StateFrame} f @returns {Kept} */
 function keep(f) {
   const cueUrd = f.cue_axis === "urd";
   return {
@@ -58,10 +72,12 @@ function keep(f) {
   };
 }
 
+/** @param {unknown} v */
 function num(v) {
   return typeof v === "number" && Number.isFinite(v) ? v : null;
 }
 
+/** @param {StateFrame | null | undefined} f */
 function onFrame(f) {
   if (!f) return;
   L.frame = f;
@@ -74,13 +90,15 @@ function onFrame(f) {
   if (f.awaiting_task_shown) ackTask();
 }
 
+/** @param {number | null} a @param {number | null} b @param {number} u 0..1 */
 function lerp(a, b, u) {
   if (a === null) return b;
   if (b === null) return null;
   return a + (b - a) * u;
 }
 
-/** Positions at display time: interpolate across the last frame interval (one frame late). */
+/** Positions at display time: interpolate across the last frame interval (one frame late).
+ * @param {number} now performance.now() [ms] @returns {import("./task_canvas.js").Positions} */
 function sample(now) {
   const { prev, cur } = L;
   if (!cur) return { q: null, target: null, cue: null };
@@ -97,12 +115,13 @@ function sample(now) {
 
 // ---------------------------------------------------------------- overlay text
 
-const big = document.getElementById("overlay-big");
-const small = document.getElementById("overlay-small");
-const level = document.getElementById("overlay-level");
-const readyBtn = /** @type {HTMLButtonElement} */ (document.getElementById("ready"));
-const progressText = document.getElementById("progress-text");
+const big = byId("overlay-big", HTMLElement);
+const small = byId("overlay-small", HTMLElement);
+const level = byId("overlay-level", HTMLElement);
+const readyBtn = byId("ready", HTMLButtonElement);
+const progressText = byId("progress-text", HTMLElement);
 
+/** @param {string} b @param {string} [s] @param {string} [lvl] @param {boolean} [showReady] */
 function setOverlay(b, s = "", lvl = "", showReady = false) {
   if (big.textContent !== b) big.textContent = b;
   if (small.textContent !== s) small.textContent = s;
@@ -111,6 +130,7 @@ function setOverlay(b, s = "", lvl = "", showReady = false) {
   readyBtn.hidden = !showReady;
 }
 
+/** @param {string | null | undefined} instr @returns {[string, string]} */
 function calibrationText(instr) {
   if (!instr) return ["Calibration", ""];
   if (instr === "relax") return ["Please relax", "Rest your arm and wait."];
@@ -119,6 +139,7 @@ function calibrationText(instr) {
 }
 
 function updateOverlay() {
+  /** @type {Partial<StateFrame>} */
   const f = L.frame || {};
   const p = L.phase;
   progressText.textContent = "";
@@ -138,7 +159,7 @@ function updateOverlay() {
     case "acquisition": {
       if (f.repetition && f.repetitions) progressText.textContent = `repetition ${f.repetition} of ${f.repetitions}`;
       const axis = f.cue_axis === "urd" ? "Follow the white ring with ulnar / radial deviation" : "Follow the white ring with your wrist";
-      return setOverlay("", axis, LEVEL_TEXT[f.instruction] || (f.instruction || ""));
+      return setOverlay("", axis, LEVEL_TEXT[String(f.instruction)] || (f.instruction || ""));
     }
     case "training":
       return setOverlay("Please wait a moment", "The system is being prepared.");
@@ -161,6 +182,7 @@ function updateOverlay() {
   }
 }
 
+/** @param {string} p */
 function setPhase(p) {
   if (p === L.phase) return;
   L.phase = p;
@@ -169,6 +191,7 @@ function setPhase(p) {
   ackTask();
 }
 
+/** @param {SessionInfo | null | undefined} s */
 function onSession(s) {
   if (!s) return;
   L.session = { ...(L.session || {}), ...s };
@@ -195,11 +218,13 @@ function onSession(s) {
 /** Tell the server the task is on screen (see the header): once per trial index, and
  * again (at most once a second) while the server says it still waits for it. */
 function ackTask() {
+  /** @type {Partial<SessionInfo>} */
   const s = L.session || {};
   const n = s.trial_index;
   const onScreen = L.connected && L.phase === "block" && !s.awaiting_ready
     && document.visibilityState === "visible" && !L.questionnaireUrl;
   if (!onScreen || typeof n !== "number" || !live.isOpen) return;
+  /** @type {Partial<StateFrame>} */
   const f = L.frame || {};
   const awaiting = f.awaiting_task_shown ?? (s.activity && s.activity.awaiting_task_shown);
   const now = performance.now();
@@ -259,6 +284,7 @@ window.addEventListener("resize", () => {
 /** @param {number} now performance.now() of this display frame [ms] */
 function draw(now) {
   const s = sample(now);
+  /** @type {Partial<StateFrame>} */
   const f = L.frame || {};
   const p = L.phase;
   view.draw(s, {
@@ -273,7 +299,7 @@ requestAnimationFrame(draw);
 // ---------------------------------------------------------------- virtual EMG (mouse/keyboard)
 
 const vemg = new VirtualEmg({ token, send: (msg) => live.send(msg), spanPx: () => view.spanPx() });
-const toggle = /** @type {HTMLInputElement} */ (document.getElementById("vemg-toggle"));
+const toggle = byId("vemg-toggle", HTMLInputElement);
 vemg.attach(toggle);
 window.addEventListener("keydown", (ev) => {
   // Space and the arrows belong to mouse control (virtual_emg.js) while it is on.
@@ -288,8 +314,8 @@ window.addEventListener("pointerdown", () => {
 
 // ---------------------------------------------------------------- socket
 
-const dot = document.getElementById("conn-dot");
-const connText = document.getElementById("conn-text");
+const dot = byId("conn-dot", HTMLElement);
+const connText = byId("conn-text", HTMLElement);
 const live = new LiveSocket(`/ws/participant/${token}`, {
   status(s) {
     L.connected = s === "open";

@@ -1,3 +1,4 @@
+// @ts-check
 // A small canvas strip chart: several series against time, the newest at the right.
 //
 //   const c = new StripChart(canvas, {series: [{name: "q_f", color: "#1f8a55"}], windowS: 10,
@@ -8,7 +9,23 @@
 // data in the window (with a little margin) unless `min`/`max` fix it; `minSpan` keeps
 // flat signals from being blown up into noise.
 
+/**
+ * One series: `name` is its key in push()'s values, `dash` a canvas line dash [px].
+ * @typedef {{name: string, label?: string, color: string, dash?: number[]}} Series
+ */
+
+/**
+ * @typedef {object} ChartOptions
+ * @property {Series[]} [series]
+ * @property {number} [windowS]  the time shown [s] (10)
+ * @property {number} [min]  fixed y minimum (else from the data)
+ * @property {number} [max]  fixed y maximum
+ * @property {number} [minSpan]  smallest y span (flat signals stay flat)
+ * @property {string} [unit]
+ */
+
 const CAPACITY = 4096;
+/** @type {Set<StripChart>} */
 const charts = new Set();
 let scheduled = false;
 
@@ -25,6 +42,7 @@ function schedule() {
 }
 
 class Ring {
+  /** @param {number} n capacity */
   constructor(n) {
     this.t = new Float64Array(n);
     this.v = new Float64Array(n);
@@ -32,6 +50,7 @@ class Ring {
     this.start = 0;
     this.len = 0;
   }
+  /** @param {number} t @param {number} v */
   push(t, v) {
     const i = (this.start + this.len) % this.n;
     this.t[i] = t;
@@ -43,12 +62,15 @@ class Ring {
     this.start = 0;
     this.len = 0;
   }
+  /** The k-th oldest sample. @param {number} k @returns {[number, number]} [t, v] */
   at(k) {
     const i = (this.start + k) % this.n;
     return [this.t[i], this.v[i]];
   }
 }
 
+/** A 1/2/5 x 10^n grid step giving about `target` lines over `span`.
+ * @param {number} span @param {number} target */
 function niceStep(span, target) {
   const raw = span / Math.max(1, target);
   const p = Math.pow(10, Math.floor(Math.log10(raw)));
@@ -56,27 +78,33 @@ function niceStep(span, target) {
   return (m < 1.5 ? 1 : m < 3 ? 2 : m < 7 ? 5 : 10) * p;
 }
 
+/** @param {number} v @param {number} step */
 function fmt(v, step) {
   const digits = step >= 1 ? 0 : Math.min(3, Math.ceil(-Math.log10(step)));
   return v.toFixed(digits);
 }
 
 export class StripChart {
+  /** @param {HTMLCanvasElement} canvas @param {ChartOptions} [opts] */
   constructor(canvas, opts = {}) {
     this.canvas = canvas;
-    this.ctx = canvas.getContext("2d");
+    const ctx = canvas.getContext("2d");
+    if (!ctx) throw new Error("no 2d canvas context");
+    this.ctx = ctx;
     this.series = (opts.series || []).map((s) => ({ ...s, ring: new Ring(CAPACITY) }));
     this.windowS = opts.windowS || 10;
     this.fixedMin = opts.min;
     this.fixedMax = opts.max;
     this.minSpan = opts.minSpan || 1e-6;
     this.unit = opts.unit || "";
+    /** @type {number | null} the newest time pushed [s] */
     this.tNow = null;
     this.dirty = true;
     this.width = 0;
     this.height = 0;
     this._resize();
     if (typeof ResizeObserver !== "undefined") {
+      /** @type {ResizeObserver | undefined} */
       this._ro = new ResizeObserver(() => {
         this._resize();
         this.dirty = true;
@@ -98,7 +126,8 @@ export class StripChart {
     this.ctx.setTransform(dpr, 0, 0, dpr, 0, 0);
   }
 
-  /** Add one sample per named series at time t_s (missing or non-finite values are skipped). */
+  /** Add one sample per named series at time t_s (missing or non-finite values are skipped).
+   * @param {number} t [s] @param {Record<string, number | null | undefined>} values by series name */
   push(t, values) {
     if (!Number.isFinite(t)) return;
     if (this.tNow !== null && t < this.tNow - 1) this.clear(); // time went back: new session
@@ -118,12 +147,14 @@ export class StripChart {
     schedule();
   }
 
+  /** @param {string} name @returns {number | null} the series' newest value */
   latest(name) {
     const s = this.series.find((x) => x.name === name);
     if (!s || s.ring.len === 0) return null;
     return s.ring.at(s.ring.len - 1)[1];
   }
 
+  /** The y range over the samples from t0 on. @param {number} t0 [s] @returns {[number, number]} */
   _range(t0) {
     let lo = Infinity;
     let hi = -Infinity;
@@ -164,8 +195,8 @@ export class StripChart {
     const tEnd = this.tNow === null ? 0 : this.tNow;
     const t0 = tEnd - this.windowS;
     const [lo, hi] = this._range(t0);
-    const x = (t) => left + ((t - t0) / this.windowS) * pw;
-    const y = (v) => top + (1 - (v - lo) / (hi - lo)) * ph;
+    const x = (/** @type {number} */ t) => left + ((t - t0) / this.windowS) * pw;
+    const y = (/** @type {number} */ v) => top + (1 - (v - lo) / (hi - lo)) * ph;
 
     ctx.font = "11px system-ui, sans-serif";
     ctx.textBaseline = "middle";
@@ -231,7 +262,9 @@ export class StripChart {
   }
 }
 
-/** Build a chart block (title, legend, canvas) inside `parent` and return the chart. */
+/** Build a chart block (title, legend, canvas) inside `parent` and return the chart.
+ * @param {HTMLElement} parent @param {string} title @param {string} unit @param {Series[]} series
+ * @param {ChartOptions} [opts] @returns {StripChart} */
 export function addChart(parent, title, unit, series, opts = {}) {
   const box = document.createElement("div");
   box.className = "chart";

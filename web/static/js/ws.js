@@ -1,3 +1,4 @@
+// @ts-check
 // Live websocket client: snapshot on (re)connect, per-topic sequence numbers,
 // ping/pong, reconnection with backoff, commands with replies.
 //
@@ -10,26 +11,45 @@
 // for topic in state/events/progress/session/health, {type: "dropped", counts, total},
 // {type: "ping", id}, {type: "result", id, ok, message, data}, {type: "error", code, message}.
 
+/** @typedef {import("./messages.js").CommandResult} CommandResult */
+/** @typedef {"connecting" | "open" | "closed" | "stopped"} SocketStatus */
+
+/** @typedef {"state" | "events" | "progress" | "session" | "health"} Topic */
+
+/**
+ * @typedef {object} Handlers
+ * @property {(data: import("./messages.js").Snapshot, msg: any) => void} [snapshot]
+ * @property {(topic: Topic, data: any, seq: number) => void} [message]  data by topic:
+ *   state StateFrame, events LiveEvent, progress Progress, session SessionInfo,
+ *   health Health (messages.js); the handlers' own functions take them typed
+ * @property {(s: SocketStatus, detail?: number) => void} [status]  detail: the close code
+ * @property {(msg: {type: "error", id?: string, code?: string, message: string}) => void} [error]
+ * @property {(msg: {type: "dropped", counts: Record<string, number>, total: number}) => void} [dropped]
+ */
+
+/** @type {readonly string[]} */
 const TOPICS = ["state", "events", "progress", "session", "health"];
 
 export class LiveSocket {
   /**
    * @param {string} path  websocket path, e.g. "/ws/clinician"
-   * @param {object} handlers  {snapshot(data), message(topic, data, seq), status(s, detail),
-   *                            error(msg), dropped(msg)}
+   * @param {Handlers} handlers
    */
   constructor(path, handlers = {}) {
     this.path = path;
     this.h = handlers;
+    /** @type {WebSocket | null} */
     this.ws = null;
+    /** @type {Record<string, number>} last sequence number per topic */
     this.seq = {};
     this.gaps = 0;
     this.backoffMs = 500;
-    /** @type {Map<string, {resolve: (r: any) => void, reject: (e: Error) => void, frame?: string}>} */
+    /** @type {Map<string, {resolve: (r: CommandResult) => void, reject: (e: Error) => void, frame?: string}>} */
     this.pending = new Map();
     this.nextId = 1;
     this.pageKey = randomKey();
     this.closedByUs = false;
+    this._refusals = 0; // refused handshakes in a row
     this.stopped = false; // revoked / logged out: do not reconnect
   }
 
@@ -69,16 +89,19 @@ export class LiveSocket {
 
   _refusedTwice() {
     // A refused handshake (1008) twice in a row means the credential is gone.
-    this._refusals = (this._refusals || 0) + 1;
+    this._refusals += 1;
     return this._refusals >= 2;
   }
 
+  /** @param {SocketStatus} s @param {number} [detail] */
   _status(s, detail) {
     if (s === "open") this._refusals = 0;
     if (this.h.status) this.h.status(s, detail);
   }
 
+  /** @param {string} text */
   _onMessage(text) {
+    /** @type {any} a server message (see the header), checked field by field below */
     let msg;
     try {
       msg = JSON.parse(text);
@@ -118,25 +141,30 @@ export class LiveSocket {
     return this.ws !== null && this.ws.readyState === WebSocket.OPEN;
   }
 
+  /** Send one message now; false (nothing sent) while the socket is not open.
+   * @param {object} obj @returns {boolean} */
   send(obj) {
-    if (!this.isOpen) return false;
+    if (!this.ws || this.ws.readyState !== WebSocket.OPEN) return false;
     this.ws.send(JSON.stringify(obj));
     return true;
   }
 
   /** Send a command; resolves with the server's result {ok, message, data}. A socket
    * that closes first does not fail it: it is sent again on the next socket (above),
-   * and fails only when no answer came within ``timeoutMs``. */
+   * and fails only when no answer came within ``timeoutMs``.
+   * @param {{type: string, [k: string]: unknown}} cmd @param {number} [timeoutMs]
+   * @returns {Promise<CommandResult>} */
   command(cmd, timeoutMs = 15000) {
     const n = this.nextId++;
     const id = `c${n}`;
     const frame = JSON.stringify({ type: "command", id, idempotency_key: `${this.pageKey}-${n}`, command: cmd });
     return new Promise((resolve, reject) => {
-      if (!this.isOpen) {
+      const ws = this.ws;
+      if (!ws || ws.readyState !== WebSocket.OPEN) {
         reject(new Error("not connected"));
         return;
       }
-      this.ws.send(frame);
+      ws.send(frame);
       this.pending.set(id, { resolve, reject, frame });
       setTimeout(() => {
         if (this.pending.has(id)) {
