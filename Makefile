@@ -20,13 +20,24 @@ MIN_TESTS := tests/features tests/mtu tests/dynamics tests/control tests/intent 
 	tests/runtime/test_channel_map.py tests/runtime/test_muscle_channels.py \
 	tests/api/test_settings.py tests/api/test_engine_mode.py
 
-.PHONY: run test test-min lint format bench clean
+.PHONY: run test test-min lint format bench clean check-js
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[test]'
 	touch $(STAMP)
+
+# The browser code's JSDoc types (tsconfig.json; web/static/js stays as it is served):
+# TypeScript at package-lock.json's version into node_modules, again when the lock changes.
+NODE_STAMP := node_modules/.installed
+
+$(NODE_STAMP): package.json package-lock.json
+	npm ci --no-audit --no-fund
+	touch $(NODE_STAMP)
+
+check-js: $(NODE_STAMP)
+	node_modules/.bin/tsc -p tsconfig.json
 
 run: $(STAMP)
 	$(BIN)/impedance-lab serve
@@ -35,6 +46,10 @@ test: $(STAMP)
 	$(BIN)/ruff check server tests benchmarks
 	$(BIN)/ruff format --check server tests benchmarks
 	$(BIN)/mypy  # strict over server/runtime, server/api and the engine doubles ([tool.mypy])
+	# The browser code's types need npm; a machine with only Python and make skips them
+	# (CI has npm: .ci/run).
+	@if command -v npm >/dev/null 2>&1; then $(MAKE) --no-print-directory check-js; \
+	else echo "check-js skipped: npm is not on the PATH (the browser code's JSDoc types are not checked)"; fi
 	# Two workers, a test file each at a time (module fixtures stay in one process).
 	# Run on their own afterwards: the schema fuzzing (under xdist schemathesis reports
 	# each API operation as one item) and the browser tests (chromium timed out beside
