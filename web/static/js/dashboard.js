@@ -197,8 +197,8 @@ function onSnapshot(d) {
   if (d.open) {
     for (const c of Object.values(charts)) c.clear();
     applySession(d);
-    const progress = { ...(d.progress_by_kind || {}), ...(d.progress || {}) };
-    for (const p of Object.values(progress)) onProgress(p);
+    // Each kind's latest progress (the snapshot's `progress`, the very last one, is among them).
+    for (const p of Object.values(d.progress_by_kind || {})) onProgress(p);
     renderStepsDone();
     if (d.state) onState(d.state);
     for (const e of d.recent_events || []) {

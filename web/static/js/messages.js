@@ -141,13 +141,14 @@
  */
 
 /**
- * The snapshot on every (re)connect (Snapshot): a SessionInfo and the rest of the state.
+ * The snapshot on every (re)connect (Snapshot): a SessionInfo and the rest of the state;
+ * `progress` is the last progress message, `progress_by_kind` each kind's latest.
  * @typedef {SessionInfo & {
  *   open?: boolean,
  *   state?: StateFrame | null,
  *   session?: {participant_code?: string, protocol?: string, source?: string | null,
  *              calibrated?: boolean, [k: string]: unknown} | null,
- *   progress?: Record<string, Progress> | null,
+ *   progress?: Progress | null,
  *   progress_by_kind?: Record<string, Progress>,
  *   recent_events?: LiveEvent[],
  *   faults?: Record<string, number>,
