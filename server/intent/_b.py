@@ -231,9 +231,12 @@ class BController:
         rows: NDArray[np.float64],
         template: NDArray[np.float64],
         cols: NDArray[np.int64],
+        t: NDArray[np.float64],
+        t_rows: NDArray[np.float64],
     ) -> tuple[int, int, StepSignals | None]:
         """Up to ``n`` quiet steps in one compiled call, their ``state`` rows written into
-        ``rows`` (see ``server.intent.stretch``): the same steps as ``n`` calls of
+        ``rows`` and their times (the steps' ``t``) into ``t_rows`` (see
+        ``server.intent.stretch``): the same steps as ``n`` calls of
         ``step``. Returns (k steps, status, the last step's signals or None)."""
         st, m, x = self.state, self.model, self._x
         x[X_Q_R], x[X_DQ_R], x[X_Q_F], x[X_DQ_F] = (
@@ -241,7 +244,8 @@ class BController:
         )  # fmt: skip
         k_b, d_b = self._gains
         k, status = run_b_stretch(x, self._sig, k_b, d_b, m.dt_s, self._cv, n,
-                                  q_f_prev_rad, watch, field, rows, template, cols)  # fmt: skip
+                                  q_f_prev_rad, watch, field, rows, template, cols, t,
+                                  t_rows)  # fmt: skip
         if not k:
             return k, status, None
         # One tolist of the signals the stretch wrote in StepSignals' order (S_*): q_f,

@@ -35,9 +35,12 @@ from .stretch import (
     S_TAU_F,
     S_TAU_R,
     STOP,
-    W_STOP_LAST,
+    W_PAUSED_S,
+    W_T_LAST,
+    W_TASK,
     stretch_stop,
     stretch_torque_nm,
+    time_stop,
     write_stretch_row,
 )
 
@@ -51,16 +54,19 @@ N_X = 4
 
 @njit(cache=True, nogil=True)
 def run_b_stretch(x, sig, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, field, rows,
-                  template, cols):  # fmt: skip
+                  template, cols, t, t_rows):  # fmt: skip
     """Up to ``n`` steps of ``x`` (N_X,) in place under the gains (K [N·m/rad], D
     [N·m·s/rad]), ``dt_s`` [s] and the joint's coefficient vector ``cv``; ``sig``
     (>= N_SIG_NO_ACTIVATIONS,): the last step's signals in ``StepSignals``' order (layout
-    S_*; q_r .. d), so the caller builds them from one ``tolist``. Rows into ``rows``.
-    Returns (k, status).
+    S_*; q_r .. d), so the caller builds them from one ``tolist``. ``t`` (>= n,): the
+    steps' session times [s]. Rows into ``rows``, their times into ``t_rows``. Returns
+    (k, status).
 
     The per-step path runs B in Python, where ``math.sin`` of an infinite angle raises
     (a controller fault there): a non-finite state is left to it (BAIL)."""
-    stop_last = watch[W_STOP_LAST] != 0.0
+    task = watch[W_TASK] != 0.0
+    paused_s = watch[W_PAUSED_S]
+    prev_tt = watch[W_T_LAST]
     q_r = x[X_Q_R]
     dq_r = x[X_DQ_R]
     for j in range(n):
@@ -69,6 +75,11 @@ def run_b_stretch(x, sig, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, fi
         if not (math.isfinite(q_r) and math.isfinite(dq_r) and math.isfinite(q_f)
                 and math.isfinite(dq_f) and math.isfinite(q_f_prev)):  # fmt: skip
             return j, BAIL
+        stop = False
+        if task:  # the task's time rules at this step's task time
+            tt = t[j] - paused_s
+            stop = time_stop(tt, prev_tt, watch)
+            prev_tt = tt
         tau = stretch_torque_nm(q_f_prev, watch, field)
         g_r = gravity_torque_nm(q_r, cv)
         tau_f = pd_torque_nm(q_r, dq_r, q_f, dq_f, k_nm_rad, d_nm_s_rad, g_r)
@@ -84,8 +95,9 @@ def run_b_stretch(x, sig, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, fi
         sig[S_TAU_EXT] = tau
         sig[S_K] = k_nm_rad
         sig[S_D] = d_nm_s_rad
-        if stretch_stop(q_f1, tau, watch) or (stop_last and j == n - 1):
+        if stop or stretch_stop(q_f1, tau, watch):
             return j + 1, STOP
         write_stretch_row(rows, j, template, cols, sig, N_SIG_NO_ACTIVATIONS)
+        t_rows[j] = t[j]
         q_f_prev = q_f1
     return n, DONE

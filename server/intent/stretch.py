@@ -4,10 +4,11 @@
 A stretch steps the controller up to ``n`` times under the force field, writing one
 ``state`` row per step into a block of the session's row buffer, and stops at the first
 step the trial's rules must see: the cursor (q_f after the step) crossing the edge of a
-window, the field switching on or off, a non-finite cursor, or a last step the caller
-marks (a time rule fires there). Python runs the task's step of that one step exactly
-as the per-step path does and continues. Nothing here knows the task: the caller says
-which window and which field state keep the stretch quiet.
+window, the field switching on or off, a non-finite cursor, or a step whose time the
+caller's time rules mark (a rule fires there, or the task would refuse the time).
+Python runs the task's step of that one step exactly as the per-step path does and
+continues. Nothing here knows the task: the caller says which window, which field
+state and which times keep the stretch quiet.
 
 ``watch`` (N_WATCH,) float64, indices W_*: flags are 1.0 / 0.0.
 
@@ -17,11 +18,18 @@ which window and which field state keep the stretch quiet.
 - W_WINDOW: watch the window ``abs(q_f - W_CENTRE_RAD) * W_SCALE <= W_LIMIT`` (the
   task's own expression, so the same rounding); W_INSIDE: its state while quiet.
 - W_FIELD_WATCH: stop when ``(tau_ext != 0) != W_FIELD_ON``.
-- W_STOP_LAST: the n-th step is a stop.
+- Time rules (only with W_TASK): a step at session time t has the task time ``tt = t -
+  W_PAUSED_S``; it is a stop when ``tt`` is not finite or below the previous step's
+  (the first step's: W_T_LAST), or when the clauses fire. Clause k (k < W_N_CLAUSES) is
+  ``v >= thr`` with ``v = tt - ref``, or ``max(0.0, tt - ref)`` when ``clamp``, at
+  W_CLAUSES + CLAUSE_SIZE * k as (ref, thr, clamp, end); the clauses form groups
+  (``end`` closes one), a group fires when all its clauses hold, the rules when any
+  group fires (an "or" of "and"s: the task's own comparisons, so the same rounding).
 
 Row columns: ``cols`` (N_SIG,) int64, the row column of each signal S_* (the step's
 signals in ``StepSignals``' units); a row is ``template`` (the columns that stay the
-same over the stretch) with the first ``n_sig`` signals written over it.
+same over the stretch) with the first ``n_sig`` signals written over it. Each step
+has its session time in ``t`` (>= n,) [s]; a written row's time goes to ``t_rows``.
 
 Return of ``run_stretch``: ``(k, status)``: DONE: k = n quiet steps, all rows written;
 STOP: k steps, the k-th a stop (stepped, no row written: the caller writes it after the
@@ -41,7 +49,9 @@ from server.control import force_field_torque_nm
 
 __all__ = [
     "BAIL",
+    "CLAUSE_SIZE",
     "DONE",
+    "MAX_CLAUSES",
     "N_SIG",
     "N_SIG_NO_ACTIVATIONS",
     "N_WATCH",
@@ -59,19 +69,23 @@ __all__ = [
     "S_TAU_F",
     "S_TAU_R",
     "W_CENTRE_RAD",
+    "W_CLAUSES",
     "W_FIELD_ON",
     "W_FIELD_WATCH",
     "W_INSIDE",
     "W_LIMIT",
+    "W_N_CLAUSES",
+    "W_PAUSED_S",
     "W_SCALE",
     "W_START_RAD",
-    "W_STOP_LAST",
     "W_TARGET_RAD",
     "W_TASK",
+    "W_T_LAST",
     "W_USE_FIELD",
     "W_WINDOW",
     "stretch_stop",
     "stretch_torque_nm",
+    "time_stop",
     "write_stretch_row",
 ]
 
@@ -85,15 +99,21 @@ W_USE_FIELD = 0
 W_TARGET_RAD = 1
 W_START_RAD = 2
 W_TASK = 3
-W_WINDOW = 4
-W_CENTRE_RAD = 5
-W_SCALE = 6
-W_LIMIT = 7
-W_INSIDE = 8
-W_FIELD_WATCH = 9
-W_FIELD_ON = 10
-W_STOP_LAST = 11
-N_WATCH = 12
+W_PAUSED_S = 4
+W_T_LAST = 5
+# From W_WINDOW on: what stays the same over a trial's phase (the caller's plan).
+W_WINDOW = 6
+W_CENTRE_RAD = 7
+W_SCALE = 8
+W_LIMIT = 9
+W_INSIDE = 10
+W_FIELD_WATCH = 11
+W_FIELD_ON = 12
+W_N_CLAUSES = 13
+W_CLAUSES = 14
+CLAUSE_SIZE = 4  # (ref, thr, clamp, end)
+MAX_CLAUSES = 4
+N_WATCH = W_CLAUSES + CLAUSE_SIZE * MAX_CLAUSES
 
 # Signals of a step, in the order of ``cols``.
 S_Q_R = 0
@@ -150,6 +170,26 @@ def stretch_stop(q_f_rad: float, tau_ext_nm: float, watch: NDArray[np.float64]) 
             return True
     field_on = tau_ext_nm != 0.0
     return watch[W_FIELD_WATCH] != 0.0 and field_on != (watch[W_FIELD_ON] != 0.0)
+
+
+@register_jitable
+def time_stop(tt: float, prev_tt: float, watch: NDArray[np.float64]) -> bool:
+    """True when the step at task time ``tt`` [s] is the task's (see the module
+    docstring): a time it refuses (not finite, below ``prev_tt``) or a rule firing."""
+    if not math.isfinite(tt) or tt < prev_tt:
+        return True
+    acc = True
+    for k in range(int(watch[W_N_CLAUSES])):
+        o = W_CLAUSES + CLAUSE_SIZE * k
+        v = tt - watch[o]
+        if watch[o + 2] != 0.0 and not v > 0.0:  # max(0.0, v), a NaN giving 0.0 as there
+            v = 0.0
+        acc = acc and v >= watch[o + 1]
+        if watch[o + 3] != 0.0:
+            if acc:
+                return True
+            acc = True
+    return False
 
 
 @register_jitable

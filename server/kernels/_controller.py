@@ -107,15 +107,18 @@ class MController:
         rows: NDArray[np.float64],
         template: NDArray[np.float64],
         cols: NDArray[np.int64],
+        t: NDArray[np.float64],
+        t_rows: NDArray[np.float64],
     ) -> tuple[int, int, StepSignals | None]:
         """Up to ``n`` quiet steps in one compiled call, their ``state`` rows written into
-        ``rows`` (see ``server.intent.stretch``: ``watch``, ``cols``, the status). The
+        ``rows`` and their times (the steps' ``t``) into ``t_rows`` (see
+        ``server.intent.stretch``: ``watch``, ``cols``, the status). The
         same steps as ``n`` calls of ``step``. Returns (k steps, status, the last
         step's signals or None when none ran)."""
         p, geom, act, joint, lim, opts = self._args
         k, status = run_m_stretch(self.state, self._c0, self._c1, p, geom, act, joint, lim,
                                   opts, self._delay, self.last, n, q_f_prev_rad, watch, field,
-                                  rows, template, cols, self._sig)  # fmt: skip
+                                  rows, template, cols, self._sig, t, t_rows)  # fmt: skip
         if not k:
             return k, status, None
         # One tolist of the signals the stretch wrote in StepSignals' order: the same

@@ -2,8 +2,9 @@
 
 The trial loop's fast path (``MController.run_stretch``): per step the force field at
 the previous step's q_f, ``step_m`` (the same compiled step ``MController.step`` runs,
-so the same numbers), the stop rule of ``server.intent.stretch`` and one ``state`` row
-written into the caller's block. See ``server.intent.stretch`` for ``watch``, ``cols``
+so the same numbers), the stop rules of ``server.intent.stretch`` (the cursor's, the
+field's, the task's times) and one ``state`` row with its time written into the
+caller's block. See ``server.intent.stretch`` for ``watch``, ``cols``
 and the returned ``(k, status)``.
 
 Numba's on-disk cache (``cache=True``) is keyed by this file only: after a change to
@@ -31,9 +32,12 @@ from server.intent.stretch import (
     S_TAU_F,
     S_TAU_R,
     STOP,
-    W_STOP_LAST,
+    W_PAUSED_S,
+    W_T_LAST,
+    W_TASK,
     stretch_stop,
     stretch_torque_nm,
+    time_stop,
     write_stretch_row,
 )
 
@@ -43,17 +47,25 @@ from ._m_kernel import step_m
 
 @njit(cache=True, nogil=True)
 def run_m_stretch(st, c0, c1, p, geom, act, joint, lim, opts, delay, out, n, q_f_prev, watch,
-                  field, rows, template, cols, sig):  # fmt: skip
+                  field, rows, template, cols, sig, t, t_rows):  # fmt: skip
     """Up to ``n`` steps of ``st`` in place (``out``: the last step's outputs, N_OUT;
     ``sig`` (N_SIG,): the last step's signals in ``StepSignals``' order, layout S_*, so
     the caller builds them from one ``tolist``); ``q_f_prev`` [rad]: the cursor the
-    first step's field sees. Rows into ``rows`` (>= n - stop-last, c). Returns (k,
-    status) (``server.intent.stretch``).
+    first step's field sees; ``t`` (>= n,) the steps' session times [s]. Rows into
+    ``rows`` (>= n, c), their times into ``t_rows`` (>= n,). Returns (k, status)
+    (``server.intent.stretch``).
 
     M's compiled step never raises, so a stretch never bails: a non-finite state is
     stepped as the per-step path steps it, and the task's stop catches its cursor."""
-    stop_last = watch[W_STOP_LAST] != 0.0
+    task = watch[W_TASK] != 0.0
+    paused_s = watch[W_PAUSED_S]
+    prev_tt = watch[W_T_LAST]
     for j in range(n):
+        stop = False
+        if task:  # the task's time rules at this step's task time
+            tt = t[j] - paused_s
+            stop = time_stop(tt, prev_tt, watch)
+            prev_tt = tt
         tau = stretch_torque_nm(q_f_prev, watch, field)
         step_m(st, tau, c0, c1, p, geom, act, joint, lim, opts, delay, out)
         q_f = st[ST_Q_F]
@@ -68,8 +80,9 @@ def run_m_stretch(st, c0, c1, p, geom, act, joint, lim, opts, delay, out, n, q_f
         sig[S_D] = out[O_D]
         sig[S_A_EXT] = out[O_A]
         sig[S_A_FLEX] = out[O_A + 1]
-        if stretch_stop(q_f, tau, watch) or (stop_last and j == n - 1):
+        if stop or stretch_stop(q_f, tau, watch):
             return j + 1, STOP
         write_stretch_row(rows, j, template, cols, sig, N_SIG)
+        t_rows[j] = t[j]
         q_f_prev = q_f
     return n, DONE

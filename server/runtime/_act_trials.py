@@ -43,7 +43,6 @@ from typing import Any
 
 import numpy as np
 
-from server.intent.stretch import N_WATCH
 from server.protocol import Channels
 from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._intent import IntentControllerLike
@@ -59,8 +58,8 @@ from server.runtime._segment_record import (
     store_trial_start,
 )
 from server.runtime._session import LiveSession
-from server.runtime._trial_rows import HeldSignals, signal_columns
-from server.runtime._trial_stretch import StretchController, stretch_steps
+from server.runtime._trial_rows import HeldSignals
+from server.runtime._trial_stretch import StretchController, StretchPlan, stretch_steps
 from server.runtime._trial_tick import reference_steps
 from server.runtime._trials_frame import trials_frame
 from server.task import (
@@ -125,11 +124,7 @@ class Trials(Activity):
         self._stretcher: StretchController | None = (
             controller if hasattr(controller, "run_stretch") else None  # type: ignore[assignment]
         )
-        self.watch = np.zeros(N_WATCH)  # the stretch's watch vector (server.intent.stretch)
-        self.watch_window: tuple[Any, ...] | None = None  # the plan's part of ``watch``
-        self.signal_cols = np.zeros(0, dtype=np.int64)
-        self.stretch_template: tuple[Any, np.ndarray] | None = None  # (key, row)
-        self.template_cols = (0, 0, 0)  # the rows' u_flex, u_ext, tick_compute_s columns
+        self.stretch: StretchPlan  # the stretches' watch vector and row template (start)
 
     @property
     def trial_index(self) -> int:
@@ -149,9 +144,7 @@ class Trials(Activity):
         self.controller.reset(self.config.start_rad)
         self._t_start_s = t_s
         self.row_index = session.state_rows.index
-        self.signal_cols = signal_columns(self.row_index)
-        idx = self.row_index
-        self.template_cols = (idx["u_flex"], idx["u_ext"], idx["tick_compute_s"])
+        self.stretch = StretchPlan(self.row_index, self.config.start_rad)
         record_segment_start(
             session, self.step, t_s, pos=self.pos, resumed=self._resumed,
             normalizer=self._normalizer_record(session),

@@ -1,59 +1,60 @@
 """The tick's steps by stretches: quiet steps in compiled code, the rest step by step.
 
 A quiet step is one at which the reaching task would only move its clock: no event,
-no trial start or end. ``server.task.quiet_plan`` says how long the task stays quiet
-by time alone and which cursor window and field state keep it quiet; the controller's
-``run_stretch`` (M: ``server.kernels``, B: ``server.intent``) steps the controller,
-evaluates the field and writes the ``state`` rows into a block of the session's row
-buffer in one compiled call, and returns at the first step the task must see. That
-step's task part runs here exactly as in ``reference_ms`` (``task_ms``, ``store_row``),
-and so does every step that needs Python anyway: a trial start, the segment's end, a
-state the kernel leaves to the per-step path. Pause holds the plant: rows of the held
-signals, written as a block.
+no trial start or end. Once per trial phase (whenever the task's state changes other
+than by its clock) ``server.task.quiet_rules`` gives the cursor window, the field state
+and the time rules that keep the task quiet; they go into the stretch's ``watch``
+vector, and the controller's ``run_stretch`` (M: ``server.kernels``, B:
+``server.intent``) steps the controller, evaluates the field, writes the ``state`` rows
+and their times into a block of the session's row buffer in one compiled call, and
+returns at the first step the task must see (a window crossed, the field switched, a
+time rule firing, a time the task refuses). That step's task part runs here exactly as
+in ``reference_ms`` (``task_ms``, ``store_row``), and so does every step that needs
+Python anyway: a trial start, the segment's end, a state the kernel leaves to the
+per-step path. Pause holds the plant: rows of the held signals, written as a block.
 
-Per tick this makes a few Python calls instead of about ten per 1 ms step; the
-results are the reference's to the bit (``tests/runtime/test_trial_stretch.py``).
+Per tick this makes a few Python operations instead of about ten calls per 1 ms step;
+the results are the reference's to the bit (``tests/runtime/test_trial_stretch.py``).
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from server.intent.stretch import (
     BAIL,
+    CLAUSE_SIZE,
+    MAX_CLAUSES,
+    N_WATCH,
     STOP,
-    W_CENTRE_RAD,
-    W_FIELD_ON,
-    W_FIELD_WATCH,
-    W_INSIDE,
-    W_LIMIT,
-    W_SCALE,
+    W_CLAUSES,
+    W_N_CLAUSES,
+    W_PAUSED_S,
     W_START_RAD,
-    W_STOP_LAST,
+    W_T_LAST,
     W_TARGET_RAD,
     W_TASK,
     W_USE_FIELD,
     W_WINDOW,
 )
 from server.runtime._intent import StepSignalsLike
-from server.runtime._trial_rows import state_row_template
+from server.runtime._trial_rows import signal_columns, state_row_template
 from server.runtime._trial_tick import reference_ms, store_row, task_ms
-from server.task import quiet_advance, quiet_plan
+from server.task import QuietRules, quiet_advance, quiet_rules
 
 if TYPE_CHECKING:
     from server.runtime._act_trials import Trials
     from server.runtime._session import LiveSession
 
-__all__ = ["StretchController", "stretch_steps"]
+__all__ = ["StretchController", "StretchPlan", "stretch_steps"]
 
 _NO_FIELD = np.zeros(1)  # the field argument when the block has none (never read)
-_W_PLAN_END = W_FIELD_ON + 1  # the watch entries W_WINDOW .. W_FIELD_ON come from the plan
-# QuietPlan's window fields in its order: window, centre, scale, limit, inside, field
-_PLAN_ORDER = (W_WINDOW, W_CENTRE_RAD, W_SCALE, W_LIMIT, W_INSIDE, W_FIELD_WATCH, W_FIELD_ON)
-assert tuple(range(W_WINDOW, _W_PLAN_END)) == _PLAN_ORDER
+# QuietRules' window fields, in its order, are the watch entries W_WINDOW .. W_N_CLAUSES
+_N_WINDOW = len(QuietRules._fields) - 1
+assert W_WINDOW + _N_WINDOW == W_N_CLAUSES
 
 
 class StretchSignals(StepSignalsLike, Protocol):
@@ -75,7 +76,27 @@ class StretchController(Protocol):
         rows: NDArray[np.float64],
         template: NDArray[np.float64],
         cols: NDArray[np.int64],
+        t: NDArray[np.float64],
+        t_rows: NDArray[np.float64],
     ) -> tuple[int, int, StretchSignals | None]: ...
+
+
+class StretchPlan:
+    """What the stretches of a segment keep from one to the next: the ``watch`` vector,
+    the task state it was planned for (``state``, compared by identity: a new state is
+    a new phase, or only the clock moved where this module moved it), whether that
+    state can be quiet, the row template and the columns a stretch writes."""
+
+    __slots__ = ("cols", "quiet", "state", "template", "template_cols", "watch")
+
+    def __init__(self, row_index: dict[str, int], start_rad: float) -> None:
+        self.watch = np.zeros(N_WATCH)
+        self.watch[W_START_RAD] = start_rad
+        self.state: Any = None
+        self.quiet = False
+        self.template = np.zeros(0)
+        self.cols = signal_columns(row_index)  # the step signals' columns (S_* order)
+        self.template_cols = (row_index["u_flex"], row_index["u_ext"], row_index["tick_compute_s"])
 
 
 def stretch_steps(
@@ -86,55 +107,44 @@ def stretch_steps(
     n = len(step_t_s)
     i = 0
     run_task = not (tr.waiting or tr.paused or tr.done)
-    w = tr.watch
+    plan = tr.stretch
+    w = plan.watch
     fv = tr.field_vector
     field = fv if fv is not None else _NO_FIELD
-    w[W_START_RAD] = tr.config.start_rad
+    i_flex, i_ext, i_compute = plan.template_cols
+    paused_s = 0.0
     while i < n:
         if tr.paused:
             _held_rows(tr, s, step_t_s[i:])
             return
         st = tr.task.state
-        if run_task and not st.active:  # a trial starts or the segment ends here
-            run_task = reference_ms(tr, s, float(step_t_s[i]), run_task)
-            i += 1
-            continue
-        rest = step_t_s[i:] if i else step_t_s
-        want, stop_last = n - i, False
-        tt = None
+        if st is not plan.state:  # the task moved: plan its new phase
+            _plan(tr, s, st)
         if run_task:
-            paused_s = tr.task_clock.total_s  # task_clock.task_t, step by step
-            tt = rest - paused_s if paused_s else rest  # t - 0.0 is t, to the bit
-            plan = quiet_plan(st, tr.config, tt)
-            if plan is None:
-                run_task = reference_ms(tr, s, float(rest[0]), run_task)
+            if not plan.quiet:  # a trial starts, the segment ends, the rest's first step
+                run_task = reference_ms(tr, s, float(step_t_s[i]), run_task)
                 i += 1
                 continue
-            if plan.n_steps < want:  # a time rule fires at step n_steps
-                want, stop_last = plan.n_steps + 1, True
-            window = plan[1:]  # W_WINDOW .. W_FIELD_ON, in QuietPlan's order
-            if window != tr.watch_window:  # written when it changes (a trial's phase)
-                w[W_WINDOW:_W_PLAN_END] = window
-                tr.watch_window = window
+            paused_s = tr.task_clock.total_s  # task_clock.task_t, step by step
+            w[W_PAUSED_S] = paused_s
+            w[W_T_LAST] = st.t_last_s
         w[W_TASK] = run_task
-        t_blk, rows = buf.reserve(want - stop_last)
-        if len(rows) < want - stop_last:  # the buffer flushes before the rest
-            want, stop_last = len(rows), False
-        w[W_STOP_LAST] = stop_last
-        w[W_USE_FIELD] = fv is not None and st.target_visible
-        w[W_TARGET_RAD] = st.target_rad
-        template = _stretch_template(tr, s) if len(rows) else _NO_FIELD
+        rest = step_t_s[i:] if i else step_t_s
+        t_blk, rows = buf.reserve(n - i)  # never empty: a full buffer flushes first
+        template = plan.template
+        template[i_flex] = tr.u[0]  # what fill_state_row writes there
+        template[i_ext] = tr.u[1]
+        template[i_compute] = s.last_tick_compute_s
         k, status, sig = ctrl.run_stretch(
-            want, float(tr.sig.q_f_rad), w, field, rows, template, tr.signal_cols
+            len(rows), float(tr.sig.q_f_rad), w, field, rows, template, plan.cols, rest, t_blk
         )
         quiet = k - 1 if status == STOP else k
-        t_blk[:quiet] = rest[:quiet]
         buf.commit(quiet)
         if sig is not None:
             tr.sig = sig
             tr.tau_ext_nm = float(sig.tau_ext_nm)
-        if tt is not None and quiet:
-            tr.task.state = quiet_advance(st, float(tt[quiet - 1]))
+        if run_task and quiet:  # t - 0.0 is t, to the bit (task_t's subtraction)
+            tr.task.state = plan.state = quiet_advance(st, float(rest[quiet - 1]) - paused_s)
         if status == STOP:  # the task's part of the stretch's last step
             t = float(rest[k - 1])
             run_task = task_ms(tr, s, t, tr.tau_ext_nm, run_task)
@@ -143,6 +153,26 @@ def stretch_steps(
             run_task = reference_ms(tr, s, float(rest[k]), run_task)
             k += 1
         i += k
+
+
+def _plan(tr: Trials, s: LiveSession, st: Any) -> None:
+    """The watch entries, quietness and row template of task state ``st``."""
+    plan = tr.stretch
+    w = plan.watch
+    w[W_USE_FIELD] = tr.field_vector is not None and st.target_visible
+    w[W_TARGET_RAD] = st.target_rad
+    rules = quiet_rules(st, tr.config)
+    plan.quiet = rules is not None
+    if rules is not None:
+        clauses = rules.clauses
+        assert len(clauses) <= MAX_CLAUSES
+        w[W_WINDOW:W_N_CLAUSES] = rules[:_N_WINDOW]
+        w[W_N_CLAUSES] = len(clauses)
+        for k, clause in enumerate(clauses):
+            o = W_CLAUSES + CLAUSE_SIZE * k
+            w[o : o + CLAUSE_SIZE] = clause
+    plan.template = _template(tr, s, tr.tau_ext_nm)
+    plan.state = st
 
 
 def _held_rows(tr: Trials, s: LiveSession, times: NDArray[np.float64]) -> None:
@@ -158,24 +188,6 @@ def _held_rows(tr: Trials, s: LiveSession, times: NDArray[np.float64]) -> None:
         t_blk[:] = times[i : i + m]
         buf.commit(m)
         i += m
-
-
-def _stretch_template(tr: Trials, s: LiveSession) -> NDArray[np.float64]:
-    """The stretch's row template (the signals are written over it): rebuilt when the
-    task's phase, trial or target changes, else only its excitations and the tick's
-    compute time are set again (the rest of a row is the same from stretch to stretch)."""
-    st = tr.task.state
-    key = (st.phase, st.trial, st.target_rad)
-    cached = tr.stretch_template
-    if cached is None or cached[0] != key:
-        cached = tr.stretch_template = (key, _template(tr, s, tr.tau_ext_nm))
-        return cached[1]
-    row = cached[1]
-    i_flex, i_ext, i_compute = tr.template_cols
-    row[i_flex] = tr.u[0]  # what fill_state_row writes there
-    row[i_ext] = tr.u[1]
-    row[i_compute] = s.last_tick_compute_s
-    return row
 
 
 def _template(tr: Trials, s: LiveSession, tau_ext_nm: float) -> NDArray[np.float64]:

@@ -63,7 +63,7 @@ from ._plan import (
     TrialsStep,
     make_plan,
 )
-from ._quiet import QuietPlan, quiet_advance, quiet_plan
+from ._quiet import QuietPlan, QuietRules, quiet_advance, quiet_plan, quiet_rules
 from ._reaching import Phase, ReachState, abort_trial, reaching_step, start_trial
 from ._reaching_config import CONTACT_EPS_PX, TIME_EPS_S, ReachingConfig
 from ._reaching_task import ReachingTask
@@ -94,6 +94,7 @@ __all__ = [
     "ProtocolPlan",
     "QuestionnaireStep",
     "QuietPlan",
+    "QuietRules",
     "ReachEvent",
     "ReachState",
     "ReachingConfig",
@@ -131,6 +132,7 @@ __all__ = [
     "make_schedule",
     "quiet_advance",
     "quiet_plan",
+    "quiet_rules",
     "reaching_config",
     "reaching_step",
     "start_trial",

@@ -10,6 +10,12 @@ state is the plan's, gives no event, and the state ``reaching_step`` returns equ
 ``quiet_advance(state, t_s)`` (``tests/task/test_quiet.py`` checks this against
 ``reaching_step`` itself). The window is given as the task writes it, so that the
 caller evaluates the same expression: inside = ``abs(cursor - centre) * scale <= limit``.
+
+``quiet_rules`` is the same plan without the times, once per trial phase: the window
+and the time rules as clauses for a compiled stretch to evaluate step by step
+(``server.intent.stretch.time_stop``), each clause one of the task's comparisons with
+its threshold computed as the task computes it; the stretch stops at the step
+``quiet_plan`` gives as ``n_steps`` (``tests/task/test_quiet_rules.py``).
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from numpy.typing import NDArray
 from ._reaching import Phase, ReachState, _at
 from ._reaching_config import CONTACT_EPS_PX, TIME_EPS_S, ReachingConfig
 
-__all__ = ["QuietPlan", "quiet_advance", "quiet_plan"]
+__all__ = ["QuietPlan", "QuietRules", "quiet_advance", "quiet_plan", "quiet_rules"]
 
 # The phases as module constants: an enum member read from its class costs about ten
 # times a global's lookup, and the trial loop asks once per engine tick.
@@ -135,6 +141,61 @@ def _fires(state: ReachState, cfg: ReachingConfig, t_s: Any) -> Any:
         dwell = np.maximum(0.0, dwell) if isinstance(dwell, np.ndarray) else max(0.0, dwell)
         fire = fire | (dwell >= cfg.dwell_s - TIME_EPS_S)
     return fire
+
+
+class QuietRules(NamedTuple):
+    """``QuietPlan`` without ``n_steps``, and the time rules of the phase as clauses.
+
+    ``clauses``: (ref [s], thr [s], clamp, end) each, the comparison ``v >= thr`` with
+    ``v = t - ref`` (``max(0.0, t - ref)`` when ``clamp``) at task time t; ``end``
+    closes a group. A rule fires when every clause of a group holds (an "or" of
+    "and"s); no clause: no time rule fires in this phase.
+    """
+
+    window: bool
+    centre_rad: float
+    scale: float
+    limit: float
+    inside: bool
+    watch_field: bool
+    field_on: bool
+    clauses: tuple[tuple[float, float, bool, bool], ...]
+
+
+def quiet_rules(state: ReachState, config: ReachingConfig) -> QuietRules | None:
+    """The phase's part of ``quiet_plan`` (None where it gives None) with ``_fires`` as
+    clauses: the rest's end (``in_rest >= rest_s - eps`` and, with a start tolerance,
+    held or forced), the timeout, the dwell's completion."""
+    phase = state.phase
+    cfg = config
+    if phase is _REST:
+        tol = cfg.start_tolerance_rad
+        t_at = state.t_at_start_s
+        if tol is None and t_at is None:
+            return None
+        t0 = state.t_trial_start_s
+        rest = (t0, cfg.rest_s - TIME_EPS_S, False, tol is None)
+        clauses: tuple[tuple[float, float, bool, bool], ...] = (rest,)
+        if tol is not None:  # the rest ends held at the start, or forced
+            clauses = ()
+            if t_at is not None:
+                clauses += ((*rest[:3], False), (t_at, cfg.start_hold_s - TIME_EPS_S, False, True))
+            if cfg.rest_max_s is not None:
+                clauses += ((*rest[:3], False), (t0, cfg.rest_max_s - TIME_EPS_S, False, True))
+        window = (tol is not None, cfg.start_rad, 1.0, tol if tol is not None else 0.0)
+        return QuietRules(*window, t_at is not None, False, False, clauses)
+    if phase is _REACHING or phase is _IN_TARGET:
+        assert state.t_shown_s is not None
+        limit = cfg.contact_distance_px + CONTACT_EPS_PX
+        inside = phase is _IN_TARGET
+        clauses = ((state.t_shown_s, cfg.timeout_s - TIME_EPS_S, False, True),)
+        if inside:
+            assert state.t_entered_s is not None
+            clauses += ((state.t_entered_s, cfg.dwell_s - TIME_EPS_S, True, True),)
+        return QuietRules(
+            True, state.target_rad, cfg.px_per_rad, limit, inside, True, state.field_on, clauses
+        )
+    return None
 
 
 def quiet_advance(state: ReachState, t_s: float) -> ReachState:

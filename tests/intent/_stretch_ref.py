@@ -16,6 +16,22 @@ N_COLS = 14  # a row wider than the signals, with columns the stretch leaves as 
 COLS = np.array([12, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9], dtype=np.int64)  # S_* -> column
 
 
+def reference_time_stop(tt: float, prev_tt: float, watch: np.ndarray) -> bool:
+    """The time rules of ``server.intent.stretch`` written out: a refused time, or a
+    group of clauses all of which hold."""
+    if not math.isfinite(tt) or tt < prev_tt:
+        return True
+    closed, group = [], []  # the groups an ``end`` closed; the one being read
+    for k in range(int(watch[sx.W_N_CLAUSES])):
+        ref, thr, clamp, end = watch[sx.W_CLAUSES + sx.CLAUSE_SIZE * k :][: sx.CLAUSE_SIZE]
+        v = max(0.0, tt - ref) if clamp else tt - ref
+        group.append(bool(v >= thr))
+        if end:
+            closed.append(all(group))
+            group = []
+    return any(closed)
+
+
 def reference_stretch(
     ctrl: Any,
     n: int,
@@ -25,9 +41,12 @@ def reference_stretch(
     rows: np.ndarray,
     template: np.ndarray,
     n_sig: int,
+    t: np.ndarray,
+    t_rows: np.ndarray,
 ) -> tuple[int, int, Any]:
     """What ``run_stretch`` does, with ``ctrl.step``; (k, status, last signals)."""
     sig = None
+    prev_tt = watch[sx.W_T_LAST]
     for j in range(n):
         if n_sig < sx.N_SIG:  # B: the per-step path raises on an infinite angle
             st = ctrl.state
@@ -43,14 +62,17 @@ def reference_stretch(
         q_f = sig.q_f_rad
         stop = False
         if watch[sx.W_TASK]:
+            tt = t[j] - watch[sx.W_PAUSED_S]
+            stop = reference_time_stop(tt, prev_tt, watch)
+            prev_tt = tt
             inside = abs(q_f - watch[sx.W_CENTRE_RAD]) * watch[sx.W_SCALE] <= watch[sx.W_LIMIT]
-            stop = not math.isfinite(q_f)
+            stop = stop or not math.isfinite(q_f)
             stop = stop or (bool(watch[sx.W_WINDOW]) and inside != bool(watch[sx.W_INSIDE]))
             field_on = tau != 0.0
             stop = stop or (
                 bool(watch[sx.W_FIELD_WATCH]) and field_on != bool(watch[sx.W_FIELD_ON])
             )
-        if stop or (watch[sx.W_STOP_LAST] and j == n - 1):
+        if stop:
             return j + 1, sx.STOP, sig
         a = tuple(sig.activations) or (math.nan, math.nan)
         values = (sig.q_r_rad, sig.dq_r_rad_s, q_f, sig.dq_f_rad_s, sig.tau_r_nm, sig.tau_f_nm,
@@ -58,6 +80,7 @@ def reference_stretch(
         rows[j] = template
         for i in range(n_sig):
             rows[j, COLS[i]] = values[i]
+        t_rows[j] = t[j]
         q_f_prev = q_f
     return n, sx.DONE, sig
 
@@ -96,18 +119,44 @@ def compare_stretches(
         )
         watch[sx.W_FIELD_WATCH] = rng.random() < 0.5
         watch[sx.W_FIELD_ON] = rng.random() < 0.5
-        watch[sx.W_STOP_LAST] = rng.random() < 0.3
+        t = _random_times(rng, watch, i, n)
         rows_fast = np.full((n, N_COLS), -5.0)
         rows_ref = rows_fast.copy()
-        k, status, sig = fast.run_stretch(n, q_prev_fast, watch, field, rows_fast, template, COLS)
+        t_fast, t_ref = np.full(n, -7.0), np.full(n, -7.0)
+        k, status, sig = fast.run_stretch(
+            n, q_prev_fast, watch, field, rows_fast, template, COLS, t, t_fast
+        )
         k_r, status_r, sig_r = reference_stretch(
-            ref, n, q_prev_ref, watch, field, rows_ref, template, n_sig
+            ref, n, q_prev_ref, watch, field, rows_ref, template, n_sig, t, t_ref
         )
         assert (k, status) == (k_r, status_r), i
         assert sig == sig_r, i
         assert rows_fast.tobytes() == rows_ref.tobytes(), i
+        assert t_fast.tobytes() == t_ref.tobytes(), i
         statuses[status] += 1
         if sig is not None:
             q_prev_fast, q_prev_ref = sig.q_f_rad, sig_r.q_f_rad
         i += max(k, 1)
     return statuses
+
+
+def _random_times(rng: np.random.Generator, watch: np.ndarray, i: int, n: int) -> np.ndarray:
+    """Step times [s] from step ``i`` on, now and then one out of order or not finite,
+    and random time rules in ``watch`` that fire inside the stretch about as often as
+    not (groups of one or two clauses, some clamped)."""
+    t = (i + 1 + np.arange(n)) * 1e-3
+    watch[sx.W_PAUSED_S] = rng.choice([0.0, 0.25])
+    tt0 = t[0] - watch[sx.W_PAUSED_S]
+    watch[sx.W_T_LAST] = tt0 - rng.choice([1e-3, 0.0, -1e-3], p=[0.8, 0.1, 0.1])
+    if rng.random() < 0.1:
+        t[rng.integers(n)] = rng.choice([math.nan, math.inf, -1.0])
+    n_clauses = int(rng.integers(0, sx.MAX_CLAUSES + 1))
+    watch[sx.W_N_CLAUSES] = n_clauses
+    for k in range(n_clauses):
+        o = sx.W_CLAUSES + sx.CLAUSE_SIZE * k
+        ref = tt0 - rng.uniform(-0.01, 0.01)
+        thr = rng.uniform(-0.005, 1.5 * n * 1e-3)
+        watch[o : o + sx.CLAUSE_SIZE] = (ref, thr, rng.random() < 0.3, rng.random() < 0.5)
+    if n_clauses:
+        watch[sx.W_CLAUSES + sx.CLAUSE_SIZE * (n_clauses - 1) + 3] = 1.0  # the last group ends
+    return t

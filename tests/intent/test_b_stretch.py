@@ -46,9 +46,12 @@ def test_an_infinite_angle_is_left_to_the_per_step_path() -> None:
     before = ctrl.state
     rows = np.full((5, N_COLS), -5.0)
     watch = np.zeros(sx.N_WATCH)
-    k, status, sig = ctrl.run_stretch(5, 0.0, watch, np.zeros(1), rows, np.zeros(N_COLS), COLS)
+    t_rows = np.full(5, -5.0)
+    k, status, sig = ctrl.run_stretch(
+        5, 0.0, watch, np.zeros(1), rows, np.zeros(N_COLS), COLS, np.arange(5) * 1e-3, t_rows
+    )
     assert (k, status, sig) == (0, sx.BAIL, None)
-    assert ctrl.state is before and np.all(rows == -5.0)
+    assert ctrl.state is before and np.all(rows == -5.0) and np.all(t_rows == -5.0)
     try:  # what the per-step path does with it: a controller fault in the loop
         ctrl.step(0.0)
     except ValueError:
