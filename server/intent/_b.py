@@ -206,7 +206,9 @@ class BController:
         self.state = b_initial_state(model, q0_rad)
         self._sig = np.zeros(N_SIG)  # the last stretch step's signals (S_*: StepSignals')
         self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
-        self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad)  # what b_step uses
+        self._x_state: BState | None = None  # the state whose numbers ``_x`` holds
+        # what b_step uses: the gains and the model's step
+        self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad, model.dt_s)
         # The joint's coefficients as a writeable copy: a read-only array misses the
         # compiled call's fast argument check (~0.25 µs a call); the stretch only reads it.
         self._cv = model.joint.vector.copy()
@@ -238,12 +240,14 @@ class BController:
         ``rows`` and their times (the steps' ``t``) into ``t_rows`` (see
         ``server.intent.stretch``): the same steps as ``n`` calls of
         ``step``. Returns (k steps, status, the last step's signals or None)."""
-        st, m, x = self.state, self.model, self._x
-        x[X_Q_R], x[X_DQ_R], x[X_Q_F], x[X_DQ_F] = (
-            st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
-        )  # fmt: skip
-        k_b, d_b = self._gains
-        k, status = run_b_stretch(x, self._sig, k_b, d_b, m.dt_s, self._cv, n,
+        st, x = self.state, self._x
+        if st is not self._x_state:  # else ``x`` holds st's numbers (the last stretch's)
+            x[X_Q_R], x[X_DQ_R], x[X_Q_F], x[X_DQ_F] = (
+                st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
+            )  # fmt: skip
+            self._x_state = st
+        k_b, d_b, dt_s = self._gains
+        k, status = run_b_stretch(x, self._sig, k_b, d_b, dt_s, self._cv, n,
                                   q_f_prev_rad, watch, field, rows, template, cols, t,
                                   t_rows)  # fmt: skip
         if not k:
@@ -253,7 +257,8 @@ class BController:
         # objects ``b_step`` passes on (tests/intent/test_b_stretch.py: equal signals).
         v = self._sig.tolist()
         q_f, dq_f = v[2], v[3]
-        self.state = with_plant(st, q_f, dq_f)
+        # x's q_f and dq_f are these (the kernel steps x): the new state's numbers
+        self.state = self._x_state = with_plant(st, q_f, dq_f)
         signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
             st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, 0.0, v[5], v[6], k_b, d_b,
         )  # fmt: skip

@@ -174,12 +174,18 @@ class Trials(Activity):
                     s.faults.record("controller", ctx.t_s, f"on_features: {exc!r}")
             last = ctx.rows_norm[-1]
             self.u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
-        self._virtual_participant(ctx.t_s, s)
+        if not self.shown:  # (shown: past Ready and acknowledged, nothing left to do)
+            self._virtual_participant(ctx.t_s, s)
         # At the tick's first step, before any of its steps: a pause or resume at the
         # tick's end would put the task clock ahead of the steps still to run (the task
         # then refused them as "t_s went backwards" and the tick's rows were lost).
         steps = ctx.step_t_s
-        self._watch_source(float(steps[0]) if steps.shape[0] else ctx.t_s, s)
+        try:  # no front end, source or state: None (as nested getattr with a default)
+            source = s.frontend.source.state.value
+        except AttributeError:
+            source = None
+        if source == "lost" or self._paused_by_source:
+            self._watch_source(float(steps[0]) if steps.shape[0] else ctx.t_s, s, source)
         if self.stretches and self._stretcher is not None:
             stretch_steps(self, s, self._stretcher, ctx.step_t_s)
         else:
@@ -195,13 +201,9 @@ class Trials(Activity):
         if self.awaiting_task_shown:
             self.task_shown(t_s, s, None, by="virtual_participant")
 
-    def _watch_source(self, t_s: float, s: LiveSession) -> None:
-        """Pause (and abort the running trial) while the source is lost; resume when it
-        streams again, if the pause was the loss's (see the module docstring)."""
-        try:  # no front end, source or state: None (as nested getattr with a default)
-            state = s.frontend.source.state.value
-        except AttributeError:
-            state = None
+    def _watch_source(self, t_s: float, s: LiveSession, state: str | None) -> None:
+        """Pause (and abort the running trial) while the source is lost (``state``);
+        resume when it streams again, if the pause was the loss's (module docstring)."""
         if state == "lost":
             # Only once the task is on the page: before that no trial starts anyway (the
             # page between a questionnaire and the task sends nothing for a moment).
