@@ -9,12 +9,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from server.intent import MModel, StepSignals, step_signals
-from server.intent.stretch import N_SIG
 from server.mtu import equations as eq
 
 from ._layout import (
-    N_OUT,
-    N_STATE,
     O_A,
     O_D,
     O_K,
@@ -28,7 +25,7 @@ from ._layout import (
     ST_Q_R,
 )
 from ._m_kernel import init_state, step_m
-from ._m_stretch import run_m_stretch
+from ._m_stretch import N_WORK, constant_views, pack_constants, run_m_stretch, work_views
 
 
 class MController:
@@ -49,25 +46,25 @@ class MController:
         self.dt_s = model.dt_s
         self.channels = (extensor, flexor)  # the MTUs' order: extensor, flexor
         self._a_min = model.config.activation.a_min
-        self._args = (
-            model.p,
-            model.geom,
-            model.act,
-            # a writeable copy: a read-only array misses the call's fast argument check
-            # (~0.25 µs a call); the kernels only read it
-            model.joint.vector.copy(),
-            model.lim,
-            model.options(),
-        )
         # The MTUs' derived constants (``eq.derive``'s tuples, indices C_*) as two arrays:
         # the kernel reads them by index either way, the same numbers, but a call's
-        # argument check costs about 2 µs per 25-tuple and ~0.2 µs per array.
-        self._c0 = np.array(eq.derive(model.p[0]), dtype=np.float64)
-        self._c1 = np.array(eq.derive(model.p[1]), dtype=np.float64)
-        self.state = np.zeros(N_STATE)
-        self.last = np.zeros(N_OUT)  # signals of the last step (layout O_*)
-        self._sig = np.zeros(N_SIG)  # the last stretch step's signals (S_*: StepSignals')
-        self._delay = np.zeros((2, model.delay_steps))
+        # argument check costs about 2 µs per 25-tuple and ~0.2 µs per array. With the
+        # model's arrays they are views of one vector (a copy: writeable, so the calls'
+        # fast argument check takes them; the kernels only read them), which the
+        # stretch takes as one argument.
+        self._consts = pack_constants(
+            np.array(eq.derive(model.p[0]), dtype=np.float64),
+            np.array(eq.derive(model.p[1]), dtype=np.float64),
+            model.p, model.geom, model.act, model.joint.vector, model.lim, model.options(),
+        )  # fmt: skip
+        self._c0, self._c1, *args = constant_views(self._consts)
+        p, geom, act, joint, lim, opts = args
+        self._args = (p, geom, act, joint, lim, opts)
+        # The state, the last step's signals (layout O_*), the last stretch step's
+        # signals (S_*: StepSignals') and the delay line: views of one array (one
+        # argument of the stretch).
+        self._work = np.zeros(N_WORK + 2 * model.delay_steps)
+        self.state, self.last, self._sig, self._delay = work_views(self._work, model.delay_steps)
         self.reset(q0_rad)
 
     def reset(self, q0_rad: float = 0.0, *, e_rest: tuple[float, float] | None = None) -> None:
@@ -115,10 +112,8 @@ class MController:
         ``server.intent.stretch``: ``watch``, ``cols``, the status). The
         same steps as ``n`` calls of ``step``. Returns (k steps, status, the last
         step's signals or None when none ran)."""
-        p, geom, act, joint, lim, opts = self._args
-        k, status = run_m_stretch(self.state, self._c0, self._c1, p, geom, act, joint, lim,
-                                  opts, self._delay, self.last, n, q_f_prev_rad, watch, field,
-                                  rows, template, cols, self._sig, t, t_rows)  # fmt: skip
+        k, status = run_m_stretch(self._work, self._consts, n, q_f_prev_rad, watch, field,
+                                  rows, template, cols, t, t_rows)  # fmt: skip
         if not k:
             return k, status, None
         # One tolist of the signals the stretch wrote in StepSignals' order: the same

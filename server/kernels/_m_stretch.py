@@ -7,6 +7,12 @@ field's, the task's times) and one ``state`` row with its time written into the
 caller's block. See ``server.intent.stretch`` for ``watch``, ``cols``
 and the returned ``(k, status)``.
 
+The call takes M's arrays packed in two (numba unboxes each array argument on every
+call, ~0.15 µs each): ``work``, the mutable state, output, signals and delay line
+(``MController`` holds views of it), and ``consts``, the model's constant arrays
+(``pack_constants``); inside, views of both are the arrays ``step_m`` takes, the same
+numbers, C-contiguous as they were.
+
 Numba's on-disk cache (``cache=True``) is keyed by this file only: after a change to
 what it compiles in (``step_m`` and ``_layout``, ``server.intent.stretch``, the field),
 delete ``server/kernels/__pycache__/_m_stretch.*.nb[ci]`` (``tests/kernels/
@@ -15,7 +21,9 @@ test_m_stretch.py`` fails while the stretch and ``MController.step`` disagree).
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
 from server.intent.stretch import (
     DONE,
@@ -41,22 +49,87 @@ from server.intent.stretch import (
     write_stretch_row,
 )
 
-from ._layout import O_A, O_D, O_K, O_TAU_F, O_TAU_R, ST_DQ_F, ST_DQ_R, ST_Q_F, ST_Q_R
+from ._layout import (
+    N_OUT,
+    N_STATE,
+    O_A,
+    O_D,
+    O_K,
+    O_TAU_F,
+    O_TAU_R,
+    ST_DQ_F,
+    ST_DQ_R,
+    ST_Q_F,
+    ST_Q_R,
+)
 from ._m_kernel import step_m
+
+__all__ = ["N_WORK", "constant_views", "pack_constants", "run_m_stretch", "work_views"]
+
+# work: the state (N_STATE), the last step's outputs (N_OUT), the last stretch step's
+# signals (N_SIG), then the delay line (2, delay_steps) row by row
+W_OUT = N_STATE
+W_SIG = W_OUT + N_OUT
+N_WORK = W_SIG + N_SIG  # without the delay line
+_N_HEAD = 11  # consts: 9 offsets (c0 .. opts and the end), p's and geom's columns
+
+
+def work_views(
+    work: NDArray[np.float64], delay_steps: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(state, out, sig, delay) views of ``work`` (N_WORK + 2 * delay_steps,)."""
+    delay = work[N_WORK:].reshape((2, delay_steps))
+    return work[:W_OUT], work[W_OUT:W_SIG], work[W_SIG:N_WORK], delay
+
+
+def pack_constants(*arrays: NDArray[np.float64]) -> NDArray[np.float64]:
+    """c0, c1, p (2, k), geom (2, 3), act, joint, lim, opts in one float64 vector with
+    a header of their offsets (what ``_constants`` takes apart)."""
+    assert len(arrays) == 8
+    sizes = [a.size for a in arrays]
+    offsets = np.cumsum([_N_HEAD, *sizes])
+    p, geom = arrays[2], arrays[3]
+    head = [*offsets.tolist(), p.shape[1], geom.shape[1]]
+    return np.concatenate([np.array(head, dtype=np.float64), *(a.ravel() for a in arrays)])
+
+
+def constant_views(k: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """(c0, c1, p, geom, act, joint, lim, opts): views of ``pack_constants``' vector, as
+    the stretch takes it apart (``_constants``)."""
+    o = [int(v) for v in k[:9].tolist()]
+    parts = [k[o[i] : o[i + 1]] for i in range(8)]
+    parts[2] = parts[2].reshape((2, int(k[9])))
+    parts[3] = parts[3].reshape((2, int(k[10])))
+    return tuple(parts)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _constants(k):
+    """The views (c0, c1, p, geom, act, joint, lim, opts) of ``pack_constants``' vector."""
+    o0, o1, o2, o3 = int(k[0]), int(k[1]), int(k[2]), int(k[3])
+    o4, o5, o6, o7, o8 = int(k[4]), int(k[5]), int(k[6]), int(k[7]), int(k[8])
+    p = k[o2:o3].reshape((2, int(k[9])))
+    geom = k[o3:o4].reshape((2, int(k[10])))
+    return k[o0:o1], k[o1:o2], p, geom, k[o4:o5], k[o5:o6], k[o6:o7], k[o7:o8]
 
 
 @njit(cache=True, nogil=True)
-def run_m_stretch(st, c0, c1, p, geom, act, joint, lim, opts, delay, out, n, q_f_prev, watch,
-                  field, rows, template, cols, sig, t, t_rows):  # fmt: skip
-    """Up to ``n`` steps of ``st`` in place (``out``: the last step's outputs, N_OUT;
-    ``sig`` (N_SIG,): the last step's signals in ``StepSignals``' order, layout S_*, so
-    the caller builds them from one ``tolist``); ``q_f_prev`` [rad]: the cursor the
-    first step's field sees; ``t`` (>= n,) the steps' session times [s]. Rows into
-    ``rows`` (>= n, c), their times into ``t_rows`` (>= n,). Returns (k, status)
-    (``server.intent.stretch``).
+def run_m_stretch(work, consts, n, q_f_prev, watch, field, rows, template, cols, t, t_rows):
+    """Up to ``n`` steps of the state in ``work`` in place (``work_views``: the state,
+    the last step's outputs N_OUT, ``sig`` (N_SIG,) the last step's signals in
+    ``StepSignals``' order, layout S_*, so the caller builds them from one ``tolist``,
+    the delay line) under the constants ``consts`` (``pack_constants``); ``q_f_prev``
+    [rad]: the cursor the first step's field sees; ``t`` (>= n,) the steps' session
+    times [s]. Rows into ``rows`` (>= n, c), their times into ``t_rows`` (>= n,).
+    Returns (k, status) (``server.intent.stretch``).
 
     M's compiled step never raises, so a stretch never bails: a non-finite state is
     stepped as the per-step path steps it, and the task's stop catches its cursor."""
+    c0, c1, p, geom, act, joint, lim, opts = _constants(consts)
+    st = work[:W_OUT]
+    out = work[W_OUT:W_SIG]
+    sig = work[W_SIG:N_WORK]
+    delay = work[N_WORK:].reshape((2, (work.shape[0] - N_WORK) // 2))
     task = watch[W_TASK] != 0.0
     paused_s = watch[W_PAUSED_S]
     prev_tt = watch[W_T_LAST]
