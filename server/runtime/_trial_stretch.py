@@ -43,7 +43,7 @@ from server.intent.stretch import (
 from server.runtime._intent import StepSignalsLike
 from server.runtime._trial_rows import signal_columns, state_row_template
 from server.runtime._trial_tick import reference_ms, store_row, task_ms
-from server.task import QuietRules, quiet_advance, quiet_rules
+from server.task import QuietPlan, quiet_advance, quiet_rules
 
 if TYPE_CHECKING:
     from server.runtime._act_trials import Trials
@@ -52,9 +52,8 @@ if TYPE_CHECKING:
 __all__ = ["StretchController", "StretchPlan", "stretch_steps"]
 
 _NO_FIELD = np.zeros(1)  # the field argument when the block has none (never read)
-# QuietRules' window fields, in its order, are the watch entries W_WINDOW .. W_N_CLAUSES
-_N_WINDOW = len(QuietRules._fields) - 1
-assert W_WINDOW + _N_WINDOW == W_N_CLAUSES
+# QuietRules' window (QuietPlan's fields but n_steps, in order): W_WINDOW .. W_N_CLAUSES
+assert W_WINDOW + len(QuietPlan._fields) - 1 == W_N_CLAUSES
 
 
 class StretchSignals(StepSignalsLike, Protocol):
@@ -166,7 +165,7 @@ def _plan(tr: Trials, s: LiveSession, st: Any) -> None:
     if rules is not None:
         clauses = rules.clauses
         assert len(clauses) <= MAX_CLAUSES
-        w[W_WINDOW:W_N_CLAUSES] = rules[:_N_WINDOW]
+        w[W_WINDOW:W_N_CLAUSES] = rules.window
         w[W_N_CLAUSES] = len(clauses)
         for k, clause in enumerate(clauses):
             o = W_CLAUSES + CLAUSE_SIZE * k

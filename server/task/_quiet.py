@@ -68,20 +68,9 @@ def quiet_plan(
     """The plan for the steps at task times ``t_s`` (n,) [s] from ``state``; None when
     the next step cannot be quiet whatever the cursor does (no active trial, or the
     rest's first step without a start tolerance, which sets ``t_at_start_s``)."""
-    phase = state.phase
     cfg = config
-    if phase is _REST:
-        tol = cfg.start_tolerance_rad
-        t_at = state.t_at_start_s
-        if tol is None and t_at is None:
-            return None
-        window = (tol is not None, cfg.start_rad, 1.0, tol if tol is not None else 0.0)
-        plan = (*window, t_at is not None, False, False)
-    elif phase is _REACHING or phase is _IN_TARGET:
-        limit = cfg.contact_distance_px + CONTACT_EPS_PX
-        inside = phase is _IN_TARGET
-        plan = (True, state.target_rad, cfg.px_per_rad, limit, inside, True, state.field_on)
-    else:
+    plan = _window_of(state, cfg)
+    if plan is None:
         return None
     n = len(t_s)
     # Every time rule is monotone in t (a constant subtracted, then compared): for times
@@ -146,19 +135,14 @@ def _fires(state: ReachState, cfg: ReachingConfig, t_s: Any) -> Any:
 class QuietRules(NamedTuple):
     """``QuietPlan`` without ``n_steps``, and the time rules of the phase as clauses.
 
+    ``window``: ``QuietPlan``'s fields ``window`` .. ``field_on``, in its order.
     ``clauses``: (ref [s], thr [s], clamp, end) each, the comparison ``v >= thr`` with
     ``v = t - ref`` (``max(0.0, t - ref)`` when ``clamp``) at task time t; ``end``
     closes a group. A rule fires when every clause of a group holds (an "or" of
     "and"s); no clause: no time rule fires in this phase.
     """
 
-    window: bool
-    centre_rad: float
-    scale: float
-    limit: float
-    inside: bool
-    watch_field: bool
-    field_on: bool
+    window: tuple[Any, ...]
     clauses: tuple[tuple[float, float, bool, bool], ...]
 
 
@@ -166,35 +150,47 @@ def quiet_rules(state: ReachState, config: ReachingConfig) -> QuietRules | None:
     """The phase's part of ``quiet_plan`` (None where it gives None) with ``_fires`` as
     clauses: the rest's end (``in_rest >= rest_s - eps`` and, with a start tolerance,
     held or forced), the timeout, the dwell's completion."""
-    phase = state.phase
     cfg = config
-    if phase is _REST:
+    window = _window_of(state, cfg)
+    if window is None:
+        return None
+    clauses: tuple[tuple[float, float, bool, bool], ...]
+    if state.phase is _REST:
         tol = cfg.start_tolerance_rad
         t_at = state.t_at_start_s
-        if tol is None and t_at is None:
-            return None
         t0 = state.t_trial_start_s
         rest = (t0, cfg.rest_s - TIME_EPS_S, False, tol is None)
-        clauses: tuple[tuple[float, float, bool, bool], ...] = (rest,)
+        clauses = (rest,)
         if tol is not None:  # the rest ends held at the start, or forced
             clauses = ()
             if t_at is not None:
                 clauses += ((*rest[:3], False), (t_at, cfg.start_hold_s - TIME_EPS_S, False, True))
             if cfg.rest_max_s is not None:
                 clauses += ((*rest[:3], False), (t0, cfg.rest_max_s - TIME_EPS_S, False, True))
-        window = (tol is not None, cfg.start_rad, 1.0, tol if tol is not None else 0.0)
-        return QuietRules(*window, t_at is not None, False, False, clauses)
-    if phase is _REACHING or phase is _IN_TARGET:
+    else:  # the target is visible
         assert state.t_shown_s is not None
-        limit = cfg.contact_distance_px + CONTACT_EPS_PX
-        inside = phase is _IN_TARGET
         clauses = ((state.t_shown_s, cfg.timeout_s - TIME_EPS_S, False, True),)
-        if inside:
+        if state.phase is _IN_TARGET:
             assert state.t_entered_s is not None
             clauses += ((state.t_entered_s, cfg.dwell_s - TIME_EPS_S, True, True),)
-        return QuietRules(
-            True, state.target_rad, cfg.px_per_rad, limit, inside, True, state.field_on, clauses
-        )
+    return QuietRules(window, clauses)
+
+
+def _window_of(state: ReachState, cfg: ReachingConfig) -> tuple[Any, ...] | None:
+    """The plan's window fields (``QuietPlan``'s ``window`` .. ``field_on``) of
+    ``state``; None when the next step cannot be quiet (see ``quiet_plan``)."""
+    phase = state.phase
+    if phase is _REST:
+        tol = cfg.start_tolerance_rad
+        t_at = state.t_at_start_s
+        if tol is None and t_at is None:
+            return None
+        window = (tol is not None, cfg.start_rad, 1.0, tol if tol is not None else 0.0)
+        return (*window, t_at is not None, False, False)
+    if phase is _REACHING or phase is _IN_TARGET:
+        limit = cfg.contact_distance_px + CONTACT_EPS_PX
+        inside = phase is _IN_TARGET
+        return (True, state.target_rad, cfg.px_per_rad, limit, inside, True, state.field_on)
     return None
 
 

@@ -61,7 +61,7 @@ def test_quiet_rules_stop_where_quiet_plan_ends(py_func: bool) -> None:
             assert rules is None, (i, state)
             counts["none"] += 1
             continue
-        assert rules is not None and tuple(rules[:-1]) == tuple(plan[1:]), (i, state)
+        assert rules is not None and rules.window == tuple(plan[1:]), (i, state)
         w = _watch(rules, state.t_last_s)
         prev, first = w[sx.W_T_LAST], len(t)
         for j, tt in enumerate(t.tolist()):
