@@ -43,7 +43,6 @@ from typing import Any
 
 import numpy as np
 
-from server.intent.stretch import N_WATCH
 from server.protocol import Channels
 from server.runtime._activity import Activity, CommandRefusedError, Screen, TickContext
 from server.runtime._intent import IntentControllerLike
@@ -59,8 +58,8 @@ from server.runtime._segment_record import (
     store_trial_start,
 )
 from server.runtime._session import LiveSession
-from server.runtime._trial_rows import HeldSignals, signal_columns
-from server.runtime._trial_stretch import StretchController, stretch_steps
+from server.runtime._trial_rows import HeldSignals
+from server.runtime._trial_stretch import StretchController, StretchPlan, stretch_steps
 from server.runtime._trial_tick import reference_steps
 from server.runtime._trials_frame import trials_frame
 from server.task import (
@@ -125,11 +124,7 @@ class Trials(Activity):
         self._stretcher: StretchController | None = (
             controller if hasattr(controller, "run_stretch") else None  # type: ignore[assignment]
         )
-        self.watch = np.zeros(N_WATCH)  # the stretch's watch vector (server.intent.stretch)
-        self.watch_window: tuple[Any, ...] | None = None  # the plan's part of ``watch``
-        self.signal_cols = np.zeros(0, dtype=np.int64)
-        self.stretch_template: tuple[Any, np.ndarray] | None = None  # (key, row)
-        self.template_cols = (0, 0, 0)  # the rows' u_flex, u_ext, tick_compute_s columns
+        self.stretch: StretchPlan  # the stretches' watch vector and row template (start)
 
     @property
     def trial_index(self) -> int:
@@ -149,9 +144,7 @@ class Trials(Activity):
         self.controller.reset(self.config.start_rad)
         self._t_start_s = t_s
         self.row_index = session.state_rows.index
-        self.signal_cols = signal_columns(self.row_index)
-        idx = self.row_index
-        self.template_cols = (idx["u_flex"], idx["u_ext"], idx["tick_compute_s"])
+        self.stretch = StretchPlan(self.row_index, self.config.start_rad)
         record_segment_start(
             session, self.step, t_s, pos=self.pos, resumed=self._resumed,
             normalizer=self._normalizer_record(session),
@@ -181,12 +174,18 @@ class Trials(Activity):
                     s.faults.record("controller", ctx.t_s, f"on_features: {exc!r}")
             last = ctx.rows_norm[-1]
             self.u = (float(last[self._ch_flex]), float(last[self._ch_ext]))
-        self._virtual_participant(ctx.t_s, s)
+        if not self.shown:  # (shown: past Ready and acknowledged, nothing left to do)
+            self._virtual_participant(ctx.t_s, s)
         # At the tick's first step, before any of its steps: a pause or resume at the
         # tick's end would put the task clock ahead of the steps still to run (the task
         # then refused them as "t_s went backwards" and the tick's rows were lost).
         steps = ctx.step_t_s
-        self._watch_source(float(steps[0]) if steps.shape[0] else ctx.t_s, s)
+        try:  # no front end, source or state: None (as nested getattr with a default)
+            source = s.frontend.source.state.value
+        except AttributeError:
+            source = None
+        if source == "lost" or self._paused_by_source:
+            self._watch_source(float(steps[0]) if steps.shape[0] else ctx.t_s, s, source)
         if self.stretches and self._stretcher is not None:
             stretch_steps(self, s, self._stretcher, ctx.step_t_s)
         else:
@@ -202,13 +201,9 @@ class Trials(Activity):
         if self.awaiting_task_shown:
             self.task_shown(t_s, s, None, by="virtual_participant")
 
-    def _watch_source(self, t_s: float, s: LiveSession) -> None:
-        """Pause (and abort the running trial) while the source is lost; resume when it
-        streams again, if the pause was the loss's (see the module docstring)."""
-        try:  # no front end, source or state: None (as nested getattr with a default)
-            state = s.frontend.source.state.value
-        except AttributeError:
-            state = None
+    def _watch_source(self, t_s: float, s: LiveSession, state: str | None) -> None:
+        """Pause (and abort the running trial) while the source is lost (``state``);
+        resume when it streams again, if the pause was the loss's (module docstring)."""
         if state == "lost":
             # Only once the task is on the page: before that no trial starts anyway (the
             # page between a questionnaire and the task sends nothing for a moment).
