@@ -49,6 +49,10 @@ HEADLESS_PUBLISH_HZ = 1.0
 # Session time between hand-offs to storage [s]: at >= 50x real time 0.5 s of session
 # time is < 10 ms of wall time, within the live engine's ~100 ms crash budget.
 HEADLESS_FLUSH_S = 0.5
+# The writer's SQLite settings (server.storage._write_settings): no fsync, fewer
+# checkpoints. A crashed in-silico task is rerun (Dask retries it) and its session
+# file written again, so it needs no power-cut durability; the live server keeps its.
+HEADLESS_WRITE_MODE = "insilico"
 
 
 class HeadlessEngine:
@@ -76,6 +80,7 @@ class HeadlessEngine:
             "scene_hz": HEADLESS_PUBLISH_HZ,
             "flush_s": HEADLESS_FLUSH_S,
             "records_wake": False,  # records ride the writer's interval commits
+            "write_mode": HEADLESS_WRITE_MODE,
         }
         self.engine = Engine(
             config,

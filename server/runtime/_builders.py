@@ -63,6 +63,8 @@ class RunnerDeps:
     flush_s: float = 0.04
     # False: durable records ride the writer's next interval commit (headless runs)
     records_wake: bool = True
+    # the writer's SQLite settings: "live" (DESIGN §4) or "insilico" (headless runs)
+    write_mode: str = "live"
 
 
 def force_field_vector(protocol: Protocol, block_index: int, tau_max: float | None) -> np.ndarray:

@@ -22,6 +22,11 @@ Rates (measured, docs/runtime.md):
   fast run commits per interval, not per burst of events (about 70 % fewer commits,
   15-20 % less writer CPU in ``bench demo``). A caller that waits for a record still
   wakes the writer.
+- ``write_mode`` = "live": the writer's SQLite settings of DESIGN §4 (WAL, NORMAL for
+  samples, FULL for records, a checkpoint every 1000 pages). A headless engine sets
+  "insilico" (no fsync, a checkpoint every 4096 pages; ``server.storage``'s
+  ``INSILICO_WRITES``): a crashed in-silico task is rerun and its file written again,
+  so power-cut durability buys it nothing; the stored rows are the same.
 - the EMG source is read every ``reader_period_s`` = 5 ms (one Myo sample at 200 Hz)
   on a reader thread, so the device read, quality stage and feature filters (about
   as costly as the four controller steps) stay out of the tick.
@@ -34,6 +39,7 @@ from pathlib import Path
 from typing import Any
 
 from server.features import FeatureConfig
+from server.storage import write_settings
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,6 +52,7 @@ class EngineConfig:
     scene_hz: float = 30.0
     flush_s: float = 0.04
     records_wake: bool = True
+    write_mode: str = "live"
     stall_timeout_s: float = 0.5
     max_catchup_s: float = 0.1
     protocols_dir: Path = Path("protocols")
@@ -78,6 +85,7 @@ class EngineConfig:
         ):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be > 0")
+        write_settings(self.write_mode)  # ValueError naming the known modes
 
     @property
     def steps_per_tick_exact(self) -> float:

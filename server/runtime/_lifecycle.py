@@ -86,7 +86,7 @@ def create_session(
             continue
     else:
         raise OSError(f"could not find a free session id for {participant_code}")
-    writer = store.writer(records_wake=deps.records_wake)
+    writer = store.writer(records_wake=deps.records_wake, mode=deps.write_mode)
     writer.set_protocol(protocol.resolved())
     plan = make_plan(protocol)
     session = LiveSession(
@@ -116,7 +116,7 @@ def open_session(
     protocol = Protocol.model_validate(stored)
     plan = make_plan(protocol)
     n_ch = len(store.streams["emg"].names) if "emg" in store.streams else protocol.emg.n_channels
-    writer = store.writer(records_wake=deps.records_wake)
+    writer = store.writer(records_wake=deps.records_wake, mode=deps.write_mode)
     t_offset = (rp.last_sample_t_s or 0.0) + RESUME_GAP_S
     events = store.events()
     if events:

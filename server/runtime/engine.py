@@ -115,6 +115,7 @@ class Engine:
             reporter=reporter,
             flush_s=cfg.flush_s,
             records_wake=cfg.records_wake,
+            write_mode=cfg.write_mode,
         )
         self._sources = SourceContext(
             factory=source_factory or make_source,

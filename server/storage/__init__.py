@@ -58,9 +58,17 @@ from server.storage._schema import (
 )
 from server.storage._store import SessionStore
 from server.storage._tables import TABLES
+from server.storage._write_settings import (
+    INSILICO_WRITES,
+    LIVE_WRITES,
+    WriteSettings,
+    write_settings,
+)
 from server.storage._writer import SampleBatch, SessionWriter, WriterStats
 
 __all__ = [
+    "INSILICO_WRITES",
+    "LIVE_WRITES",
     "SAMPLES_DROPPED",
     "SESSION_RECOVERED",
     "TABLES",
@@ -96,6 +104,7 @@ __all__ = [
     "StreamSchema",
     "Trial",
     "WithdrawalConfirmationError",
+    "WriteSettings",
     "WriterStats",
     "default_streams",
     "emg_schema",
@@ -105,4 +114,5 @@ __all__ = [
     "validate_file_name",
     "validate_participant_code",
     "validate_session_id",
+    "write_settings",
 ]

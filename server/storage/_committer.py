@@ -6,7 +6,8 @@ samples as chunks of at most ``max_rows`` rows per stream, a ``samples_dropped``
 event if batches were dropped since the last one, then each record in its own
 savepoint (a rejected record, e.g. a duplicate answer, is undone alone). The
 transaction commits with ``synchronous=FULL`` if it holds records, else NORMAL
-(the PRAGMA runs only when the mode changes). A record of one statement needs no
+(the PRAGMA runs only when the mode changes; an in-silico writer's ``WriteSettings``
+give other modes, see ``_write_settings``). A record of one statement needs no
 savepoint: SQLite undoes a failed statement alone.
 Futures resolve after the commit. Any other error (disk full, I/O) stops the
 thread and fails every waiting future.
@@ -31,6 +32,7 @@ from server.storage import _sql_write as w
 from server.storage._errors import StorageWriterError
 from server.storage._records import SAMPLES_DROPPED, Event
 from server.storage._sqlite import connect
+from server.storage._write_settings import LIVE_WRITES, WriteSettings, read_back
 
 SampleBatch = tuple[str, np.ndarray, np.ndarray]  # stream, t_s (n,), rows (n, columns)
 SampleGroup = tuple[SampleBatch, ...]  # one item of the sample queue (one producer call)
@@ -57,8 +59,10 @@ class Committer:
         interval_s: float,
         max_rows: int,
         wall_clock: Callable[[], str],
+        settings: WriteSettings = LIVE_WRITES,
     ) -> None:
         self._db_path = db_path
+        self.settings = settings
         self._samples = samples
         self._durable = durable
         self._interval_s = interval_s
@@ -73,14 +77,19 @@ class Committer:
         # does not see it, yet it shares the process's cores with the loop)
         self.cpu_s = 0.0
         self.committed = dict.fromkeys(streams, 0)
+        # the writer thread's CPU by part of a commit [s]: the chunk INSERTs, the records,
+        # and COMMIT itself (WAL frames, fsync and any automatic checkpoint it runs)
+        self.cpu_parts = {"chunks": 0.0, "records": 0.0, "commit": 0.0}
         self._pending: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in streams}
         self._drop_lock = threading.Lock()
         self._dropped = [0, 0]  # batches, rows
         self._dropped_recorded = 0
         self._last_t: float | None = None
         # the connection's synchronous mode: switched only when a commit needs the other
-        # one (a run of durable commits pays no PRAGMA pair each); connect() sets NORMAL
-        self._sync_full = False
+        # one (a run of durable commits pays no PRAGMA pair each); apply() sets samples'
+        self._sync = settings.sync_samples
+        # the connection's settings as SQLite reported them after apply() (tests)
+        self.applied: dict[str, str] = {}
 
     def count_drop(self, rows: int, batches: int = 1) -> None:
         """Called by the producer when the sample queue was full."""
@@ -97,6 +106,8 @@ class Committer:
         cpu0 = time.thread_time()
         try:
             conn = connect(self._db_path)
+            self.settings.apply(conn)
+            self.applied = read_back(conn)
         except BaseException as exc:
             self._fail(exc, [])
             return
@@ -121,7 +132,11 @@ class Committer:
                 if stop and self._samples.empty() and self._durable.empty():
                     return
         finally:
-            conn.close()
+            try:
+                if self.failure is None:
+                    self.settings.restore(conn)
+            finally:
+                conn.close()
             self.cpu_s = time.thread_time() - cpu0
 
     def _chunks(self) -> Iterator[SampleBatch]:
@@ -156,18 +171,25 @@ class Committer:
         counts = dict.fromkeys(self.committed, 0)
         started = time.monotonic()
         try:
-            if bool(durable) != self._sync_full:
-                conn.execute("PRAGMA synchronous=FULL" if durable else "PRAGMA synchronous=NORMAL")
-                self._sync_full = bool(durable)
+            if (sync := self.settings.sync_of(bool(durable))) != self._sync:
+                conn.execute(f"PRAGMA synchronous={sync}")
+                self._sync = sync
+            c0 = time.thread_time()
             conn.execute("BEGIN IMMEDIATE")
             for stream, t, v in self._chunks():
                 t_max = w.insert_chunk(conn, stream, t, v.T)
                 counts[stream] += t.shape[0]
                 self._last_t = t_max if self._last_t is None else max(self._last_t, t_max)
+            c1 = time.thread_time()
             if (op := self._dropped_op()) is not None:
                 op(conn)
             results = [_apply(conn, item) for item in durable]
+            c2 = time.thread_time()
             conn.execute("COMMIT")
+            parts = self.cpu_parts
+            parts["chunks"] += c1 - c0
+            parts["records"] += c2 - c1
+            parts["commit"] += time.thread_time() - c2
         except BaseException as exc:  # disk full, I/O error: stop and report
             if conn.in_transaction:
                 conn.execute("ROLLBACK")

@@ -52,6 +52,27 @@ from server.storage._writer import SessionWriter
 DB_NAME = "session.sqlite"
 
 
+def _roll_back_hot_journal(db: Path) -> None:
+    """An in-silico writer (rollback journal, see ``_write_settings``) killed mid-commit
+    leaves a non-empty ``-journal``; a read-only connection cannot roll it back and
+    refuses the file, so a writable one does it first (SQLite rolls a hot journal back
+    on its first read; a journal of a writer still at work is not hot and is left)."""
+    journal = db.with_name(db.name + "-journal")
+    try:
+        if journal.stat().st_size == 0:
+            return
+    except FileNotFoundError:
+        return
+    # not connect(): it would switch the file to WAL under a writer still at work
+    conn = sqlite3.connect(db, isolation_level=None, timeout=10.0)
+    try:
+        conn.execute("SELECT count(*) FROM sqlite_master").fetchone()
+    except sqlite3.Error:
+        pass  # a read-only folder: the read-only open below says what is wrong
+    finally:
+        conn.close()
+
+
 class SessionStore:
     """A session's database. Use :meth:`create` or :meth:`open`, not the constructor."""
 
@@ -117,6 +138,7 @@ class SessionStore:
         db = folder / DB_NAME
         if not db.is_file():
             raise SessionNotFoundError(f"no session database {db}")
+        _roll_back_hot_journal(db)
         conn = connect(db, readonly=True)
         try:
             meta = {k: loads(v) for k, v in conn.execute("SELECT key, value_json FROM meta")}

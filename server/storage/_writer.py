@@ -24,7 +24,7 @@ import queue
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Future
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,6 +45,7 @@ from server.storage._records import (
     Trial,
 )
 from server.storage._sqlite import software_versions, utc_now
+from server.storage._write_settings import WriteSettings, write_settings
 
 if TYPE_CHECKING:
     from server.storage._store import SessionStore
@@ -62,6 +63,9 @@ class WriterStats:
     max_commit_s: float  # longest commit [s] (a kill during it loses that much more)
     failed: bool
     cpu_s: float = 0.0  # CPU time of the writer thread so far [s]
+    # the part of cpu_s inside commits [s]: "chunks" (BEGIN and the chunk INSERTs),
+    # "records", "commit" (COMMIT: WAL frames, fsync, automatic checkpoints)
+    cpu_parts: dict[str, float] = field(default_factory=dict)
 
 
 _F64 = np.dtype(np.float64)  # a dtype compares faster with a dtype than with the type
@@ -93,6 +97,10 @@ class SessionWriter:
     run commits per interval, not per burst of events; its future resolves then.
     ``wait=True`` calls, ``flush`` and ``close`` still wake it. The live server keeps
     the default (every record committed at once).
+
+    ``mode`` is ``"live"`` (the default: DESIGN §4's durability) or ``"insilico"``
+    (no fsync, fewer checkpoints: for sessions that are rerun rather than recovered;
+    see ``_write_settings``), or a ``WriteSettings``. The stored rows are the same.
     """
 
     def __init__(
@@ -106,6 +114,7 @@ class SessionWriter:
         wall_clock: Callable[[], str] = utc_now,
         start: bool = True,
         records_wake: bool = True,
+        mode: str | WriteSettings = "live",
     ) -> None:
         if queue_batches < 1 or max_chunk_rows < 1 or not commit_interval_s > 0:
             raise ValueError("queue_batches, max_chunk_rows and commit_interval_s must be > 0")
@@ -131,6 +140,7 @@ class SessionWriter:
             interval_s=commit_interval_s,
             max_rows=max_chunk_rows,
             wall_clock=wall_clock,
+            settings=write_settings(mode),
         )
         self._thread = threading.Thread(target=self._engine.run, name="session-writer", daemon=True)
         self._submit(
@@ -313,12 +323,24 @@ class SessionWriter:
             e.max_commit_s,
             failed,
             e.cpu_s,
+            dict(e.cpu_parts),
         )
 
     @property
     def records_wake(self) -> bool:
         """True when every durable record wakes the writer (the live default)."""
         return self._records_wake
+
+    @property
+    def settings(self) -> WriteSettings:
+        """The SQLite settings the writer's connection commits with."""
+        return self._engine.settings
+
+    @property
+    def applied(self) -> dict[str, str]:
+        """The writer connection's settings as SQLite reported them once the thread had
+        opened it (empty before)."""
+        return dict(self._engine.applied)
 
     @property
     def backlog(self) -> int:

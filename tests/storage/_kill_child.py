@@ -1,6 +1,6 @@
 """Child process of the kill test: a real-time 1 kHz loop writing a session until killed.
 
-Usage: python _kill_child.py DATA_ROOT
+Usage: python _kill_child.py DATA_ROOT [WRITE_MODE]  (the writer's mode, default "live")
 
 Every tick (1 ms, paced by the wall clock) appends one state row with
 t_s = k / 1000; every 5th tick one EMG row. Trials last 400 ms: trial_start at
@@ -25,13 +25,13 @@ def say(*parts: object) -> None:
     sys.stdout.flush()
 
 
-def main(root_dir: str) -> None:
+def main(root_dir: str, mode: str = "live") -> None:
     root = DataRoot(root_dir)
     root.add_participant("K01")
     store = root.create_session("kill", "K01")
     state_names = store.streams["state"].names
     emg_names = store.streams["emg"].names
-    w = store.writer()
+    w = store.writer(mode=mode)
     w.block_progress(BlockProgress(0, "started", 0.0, name="reach"), wait=True)
     say("READY")
     pace = threading.Event()  # never set: its wait() is a timed pause
@@ -63,4 +63,4 @@ def main(root_dir: str) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])

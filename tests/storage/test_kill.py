@@ -71,9 +71,12 @@ class LineReader:
 
 
 @pytest.mark.slow
-def test_sigkill_mid_trial_loses_at_most_100_ms_and_resumes(tmp_path: Path) -> None:
+# "insilico": the headless engine's writer (no fsync) survives a killed process the same
+# way (a rerun task continues its session); only a power cut is its risk.
+@pytest.mark.parametrize("mode", ["live", "insilico"])
+def test_sigkill_mid_trial_loses_at_most_100_ms_and_resumes(tmp_path: Path, mode: str) -> None:
     proc = subprocess.Popen(
-        [sys.executable, "-u", str(CHILD), str(tmp_path)],
+        [sys.executable, "-u", str(CHILD), str(tmp_path), mode],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
     )
