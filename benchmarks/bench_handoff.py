@@ -59,6 +59,7 @@ class Mode(NamedTuple):  # not a dataclass: the bench loader does not register t
     flush_s: float
     records_wake: bool
     writes: WriteSettings
+    max_chunk_rows: int = 4096  # SessionWriter's default
 
 
 def _headless(**settings: Any) -> Mode:
@@ -78,6 +79,8 @@ CANDIDATES: dict[str, Mode] = {
     "cache-16m": _headless(cache_kib=16384),
     "truncate-off": _headless(journal_mode="TRUNCATE", sync_samples="OFF", sync_records="OFF"),
     "memory-off": _headless(journal_mode="MEMORY", sync_samples="OFF", sync_records="OFF"),
+    # bigger chunks (fewer INSERTs) beside the in-silico settings
+    "insilico-16k": Mode(HEADLESS_FLUSH_S, False, write_settings(HEADLESS_WRITE_MODE), 16384),
     "truncate-off-c16m": _headless(
         journal_mode="TRUNCATE", sync_samples="OFF", sync_records="OFF", cache_kib=16384
     ),
@@ -86,7 +89,9 @@ CANDIDATES: dict[str, Mode] = {
 
 def _run(root: DataRoot, sid: str, sim_s: float, tick_us: float, mode: Mode) -> dict[str, Any]:
     store = root.create_session(sid, "B01", streams=session_streams(8, float(EMG_HZ)))
-    writer = store.writer(records_wake=mode.records_wake, mode=mode.writes)
+    writer = store.writer(
+        records_wake=mode.records_wake, mode=mode.writes, max_chunk_rows=mode.max_chunk_rows
+    )
     s = LiveSession(
         store,
         writer,
