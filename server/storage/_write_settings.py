@@ -86,9 +86,9 @@ LIVE_WRITES = WriteSettings("live")
 
 # An in-silico session's: a rollback journal (each page written once, to the file; WAL
 # writes it to the WAL and again at a checkpoint) and no fsync. ``bench handoff``: the
-# writer thread's CPU per 16 ms tick 13.5-18.0 -> 7.2-10.9 us; WAL without fsync alone
-# 11.3-15.5, a larger page cache or checkpoint interval nothing measurable, one
-# checkpoint at close more.
+# writer thread's CPU per 16 ms tick 10.9-13.9 -> 6.3-8.5 us; WAL without fsync alone
+# gave about a fifth of that, a larger page cache, checkpoint interval or chunk nothing
+# measurable, one checkpoint at close more (benchmarks/RESULTS.md).
 INSILICO_WRITES = WriteSettings(
     "insilico", sync_samples="OFF", sync_records="OFF", journal_mode="TRUNCATE"
 )
