@@ -81,6 +81,7 @@ class Committer:
         # and COMMIT itself (WAL frames, fsync and any automatic checkpoint it runs)
         self.cpu_parts = {"chunks": 0.0, "records": 0.0, "commit": 0.0}
         self._pending: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in streams}
+        self._scratch: dict[str, np.ndarray] = {}  # per stream: a chunk's columns (_chunks)
         self._drop_lock = threading.Lock()
         self._dropped = [0, 0]  # batches, rows
         self._dropped_recorded = 0
@@ -141,18 +142,39 @@ class Committer:
 
     def _chunks(self) -> Iterator[SampleBatch]:
         """Each stream's pending rows as chunks of at most ``max_rows``: ``(stream,
-        t_s (n,), rows (n, columns))``, rows in arrival order."""
+        t_s (n,), columns (columns, n))``, rows in arrival order.
+
+        ``columns`` is C-contiguous little-endian float64, column by column: the chunk
+        blob's own layout, filled straight from the row blocks into a buffer kept per
+        stream (valid until the next chunk: SQLite copies a blob when it binds it). One
+        copy of the rows, no allocation; concatenating the blocks and then copying the
+        transposed rows into bytes made two copies and two fresh arrays of the chunk's
+        size (``bench handoff``: the chunks' part of the writer thread)."""
         for stream, parts in self._pending.items():
             if not parts:
                 continue
-            if len(parts) == 1:
-                t, v = parts[0]
-            else:
-                t = np.concatenate([p[0] for p in parts])
-                v = np.concatenate([p[1] for p in parts], axis=0)
+            t = parts[0][0] if len(parts) == 1 else np.concatenate([p[0] for p in parts])
+            width = parts[0][1].shape[1]
+            n_total = t.shape[0]
+            size = width * min(n_total, self._max_rows)
+            scratch = self._scratch.get(stream)
+            if scratch is None or scratch.shape[0] < size:
+                scratch = self._scratch[stream] = np.empty(size, dtype="<f8")
+            k, i = 0, 0  # the part being copied and the next row of it
+            for a in range(0, n_total, self._max_rows):
+                m = min(self._max_rows, n_total - a)
+                out = scratch[: width * m].reshape(width, m)
+                j = 0
+                while j < m:
+                    rows = parts[k][1]
+                    take = min(m - j, rows.shape[0] - i)
+                    out[:, j : j + take] = rows[i : i + take].T
+                    j += take
+                    i += take
+                    if i == rows.shape[0]:
+                        k, i = k + 1, 0
+                yield stream, t[a : a + m], out
             parts.clear()
-            for i in range(0, t.shape[0], self._max_rows):
-                yield stream, t[i : i + self._max_rows], v[i : i + self._max_rows]
 
     def _dropped_op(self) -> w.Op | None:
         batches, rows = self.dropped()
@@ -177,7 +199,7 @@ class Committer:
             c0 = time.thread_time()
             conn.execute("BEGIN IMMEDIATE")
             for stream, t, v in self._chunks():
-                t_max = w.insert_chunk(conn, stream, t, v.T)
+                t_max = w.insert_chunk(conn, stream, t, v)
                 counts[stream] += t.shape[0]
                 self._last_t = t_max if self._last_t is None else max(self._last_t, t_max)
             c1 = time.thread_time()

@@ -89,27 +89,29 @@ _CHUNK_COLUMNS = ("t0_s", "t1_s", "n_rows", "t_blob", "data_blob")
 _CHUNK_SQL: dict[str, str] = {}  # stream -> its chunk INSERT
 
 
+def _blob(x: np.ndarray) -> bytes | memoryview:
+    """``x``'s bytes in C order as little-endian float64: the array itself when it is
+    so already (SQLite copies it when binding), else a converted copy."""
+    if x.dtype == _LE_F64 and x.flags.c_contiguous:
+        return memoryview(x).cast("B")
+    return x.astype(_LE_F64, copy=False).tobytes()
+
+
+_LE_F64 = np.dtype("<f8")
+
+
 def insert_chunk(
     conn: sqlite3.Connection, stream: str, t_s: np.ndarray, values: np.ndarray
 ) -> float:
     """One chunk row: ``t_s`` (n,) and ``values`` (columns, n), both float64; the blob
     holds ``values`` column by column whatever its memory layout (a transposed view of
-    row-major rows is copied into that order by ``tobytes``). Returns the chunk's
-    largest time ``t1_s`` [s], as stored."""
+    row-major rows is copied into that order). Returns the chunk's largest time
+    ``t1_s`` [s], as stored."""
     sql = _CHUNK_SQL.get(stream)
     if sql is None:  # built once per stream, not per chunk
         sql = _CHUNK_SQL[stream] = insert_sql(stream, _CHUNK_COLUMNS)
     t1_s = float(t_s.max())
-    conn.execute(
-        sql,
-        (
-            float(t_s.min()),
-            t1_s,
-            int(t_s.shape[0]),
-            t_s.astype("<f8", copy=False).tobytes(),
-            values.astype("<f8", copy=False).tobytes(),
-        ),
-    )
+    conn.execute(sql, (float(t_s.min()), t1_s, int(t_s.shape[0]), _blob(t_s), _blob(values)))
     return t1_s
 
 

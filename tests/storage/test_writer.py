@@ -284,3 +284,39 @@ def test_records_wake_off_lets_records_ride_the_next_commit(store: SessionStore)
     assert ev.done() and answers.result(timeout=0) == 1
     lazy.close()
     assert [e.kind for e in store.events()].count("later") == 1
+
+
+def _old_chunks(parts: list[tuple[np.ndarray, np.ndarray]], max_rows: int) -> list[tuple]:
+    """The committer's chunks before the per-stream column buffer (the reference): the
+    blocks concatenated, cut every ``max_rows`` rows, each chunk's columns by ``.T``."""
+    t = np.concatenate([p[0] for p in parts])
+    v = np.concatenate([p[1] for p in parts], axis=0)
+    return [
+        (t[i : i + max_rows], v[i : i + max_rows].T.astype("<f8").tobytes())
+        for i in range(0, t.shape[0], max_rows)
+    ]
+
+
+@pytest.mark.parametrize("max_rows", [1, 4, 7, 18, 1000])
+def test_chunks_from_the_column_buffer_equal_the_concatenated_ones(
+    store: SessionStore, max_rows: int
+) -> None:
+    c = Committer(
+        store.db_path, list(store.streams), queue.SimpleQueue(), queue.SimpleQueue(),
+        interval_s=1.0, max_rows=max_rows, wall_clock=lambda: "2026-03-01T09:00:00+00:00",
+    )  # fmt: skip
+    rng = np.random.default_rng(3)
+    width = len(store.streams["state"].names)
+    for rounds in range(2):  # the buffer is reused, and grown, between commits
+        sizes = [3, 5, 9, 1, 1, 6] if rounds == 0 else [17, 2]
+        parts, t0 = [], 0
+        for n in sizes:
+            parts.append((np.arange(t0, t0 + n) / 1000.0, rng.standard_normal((n, width))))
+            t0 += n
+        c._pending["state"].extend(parts)
+        got = [(t.copy(), bytes(memoryview(v).cast("B"))) for _, t, v in c._chunks()]
+        want = _old_chunks(parts, max_rows)
+        assert len(got) == len(want)
+        for (t_g, b_g), (t_w, b_w) in zip(got, want, strict=True):
+            assert t_g.tobytes() == t_w.tobytes() and b_g == b_w
+        assert c._pending["state"] == []
