@@ -93,7 +93,7 @@ def _blob(x: np.ndarray) -> bytes | memoryview:
     """``x``'s bytes in C order as little-endian float64: the array itself when it is
     so already (SQLite copies it when binding), else a converted copy."""
     if x.dtype == _LE_F64 and x.flags.c_contiguous:
-        return memoryview(x).cast("B")
+        return x.data.cast("B")
     return x.astype(_LE_F64, copy=False).tobytes()
 
 
