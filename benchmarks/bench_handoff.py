@@ -13,8 +13,8 @@ minutes of a shared machine): ``live`` is the live server's engine (hand-off eve
 40 ms, every record wakes the writer, DESIGN §4's durability); ``headless`` the
 headless engine's hand-off before its own write settings (every 0.5 s, records ride
 the interval commit); ``insilico`` the headless engine today (``HeadlessEngine``'s
-``write_mode``: no fsync, fewer checkpoints). Further names try single SQLite
-settings on top of ``headless`` (see ``CANDIDATES``).
+``write_mode``: a rollback journal, no fsync, 200 ms commits). Further names try
+single settings on top of ``headless`` or ``insilico`` (see ``CANDIDATES``).
 
 Reports, per tick: the loop thread's CPU inside the hand-off calls (``thread_time``):
 the rows (``reserve``/``commit``, ``store_raw``, ``store_features``) and
@@ -60,6 +60,7 @@ class Mode(NamedTuple):  # not a dataclass: the bench loader does not register t
     records_wake: bool
     writes: WriteSettings
     max_chunk_rows: int = 4096  # SessionWriter's default
+    commit_interval_s: float | None = None  # None: the write settings' (50 ms live)
 
 
 def _headless(**settings: Any) -> Mode:
@@ -81,6 +82,10 @@ CANDIDATES: dict[str, Mode] = {
     "memory-off": _headless(journal_mode="MEMORY", sync_samples="OFF", sync_records="OFF"),
     # bigger chunks (fewer INSERTs) beside the in-silico settings
     "insilico-16k": Mode(HEADLESS_FLUSH_S, False, write_settings(HEADLESS_WRITE_MODE), 16384),
+    # the in-silico settings with the live 50 ms commits (theirs: 200 ms)
+    "insilico-50ms": Mode(
+        HEADLESS_FLUSH_S, False, write_settings(HEADLESS_WRITE_MODE), commit_interval_s=0.05
+    ),
     "truncate-off-c16m": _headless(
         journal_mode="TRUNCATE", sync_samples="OFF", sync_records="OFF", cache_kib=16384
     ),
@@ -90,7 +95,10 @@ CANDIDATES: dict[str, Mode] = {
 def _run(root: DataRoot, sid: str, sim_s: float, tick_us: float, mode: Mode) -> dict[str, Any]:
     store = root.create_session(sid, "B01", streams=session_streams(8, float(EMG_HZ)))
     writer = store.writer(
-        records_wake=mode.records_wake, mode=mode.writes, max_chunk_rows=mode.max_chunk_rows
+        records_wake=mode.records_wake,
+        mode=mode.writes,
+        max_chunk_rows=mode.max_chunk_rows,
+        commit_interval_s=mode.commit_interval_s,
     )
     s = LiveSession(
         store,

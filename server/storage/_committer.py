@@ -65,7 +65,7 @@ class Committer:
         self.settings = settings
         self._samples = samples
         self._durable = durable
-        self._interval_s = interval_s
+        self.interval_s = interval_s
         self._max_rows = max_rows
         self._wall = wall_clock
         self.wake = threading.Event()
@@ -112,7 +112,7 @@ class Committer:
         except BaseException as exc:
             self._fail(exc, [])
             return
-        next_commit = time.monotonic() + self._interval_s
+        next_commit = time.monotonic() + self.interval_s
         try:
             while True:
                 self.cpu_s = time.thread_time() - cpu0
@@ -129,7 +129,7 @@ class Committer:
                 if durable or stop or now >= next_commit:
                     if not self._commit(conn, durable):
                         return
-                    next_commit = now + self._interval_s
+                    next_commit = now + self.interval_s
                 if stop and self._samples.empty() and self._durable.empty():
                     return
         finally:

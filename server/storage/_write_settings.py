@@ -14,7 +14,9 @@ the journal are in the OS page cache; the next open rolls an interrupted commit 
 corrupt: then the task is run again from scratch. In a rollback journal a reader
 blocks the writer's commit while it reads (WAL readers never do); nothing reads a
 headless session while it runs but the demo's short look-ups, which wait at most the
-busy timeout. The stored rows are the same; only how they reach the disk differs.
+busy timeout. It commits every 200 ms instead of 50 ms: a kill loses that much more
+work, which the rerun does again. The stored rows are the same; only how they reach
+the disk differs.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ class WriteSettings:
     when the writer closes). ``wal_autocheckpoint_pages``: pages of WAL between
     automatic checkpoints (SQLite's default is 1000, 8 MB at 8 kB pages).
     ``cache_kib``: the connection's page cache [KiB] (SQLite's default 2000).
+    ``commit_interval_s``: the writer's commit period [s] (a kill loses about this
+    much more than what was still queued).
     """
 
     name: str
@@ -44,6 +48,7 @@ class WriteSettings:
     journal_mode: str = "WAL"
     wal_autocheckpoint_pages: int = 1000
     cache_kib: int = 2000
+    commit_interval_s: float = 0.05
 
     def __post_init__(self) -> None:
         for field in ("sync_samples", "sync_records"):
@@ -53,6 +58,8 @@ class WriteSettings:
             raise ValueError(f"journal_mode: one of {_JOURNALS}, got {self.journal_mode!r}")
         if self.wal_autocheckpoint_pages < 0 or self.cache_kib < 1:
             raise ValueError("wal_autocheckpoint_pages must be >= 0 and cache_kib >= 1")
+        if not self.commit_interval_s > 0:
+            raise ValueError(f"commit_interval_s must be > 0, got {self.commit_interval_s}")
 
     def sync_of(self, records: bool) -> str:
         """The ``synchronous`` mode of a commit that holds records (True) or not."""
@@ -85,13 +92,18 @@ class WriteSettings:
 LIVE_WRITES = WriteSettings("live")
 
 # An in-silico session's: a rollback journal (each page written once, to the file; WAL
-# writes it to the WAL and again at a checkpoint) and no fsync. ``bench handoff``: the
-# writer thread's CPU per 16 ms tick 10.9-13.9 -> 6.3-8.5 us; WAL without fsync alone
-# gave about a fifth of that, a larger page cache, checkpoint interval or chunk nothing
-# measurable, one checkpoint at close more (benchmarks/RESULTS.md).
+# writes it to the WAL and again at a checkpoint), no fsync, and a commit every 200 ms
+# (each commit journals and rewrites the last pages of every table and index it adds
+# to; 200 ms is 30 s of session time at 150x real time, redone by a rerun task).
+# ``bench handoff``, the writer thread's CPU per 16 ms tick: the journal and no fsync
+# 10.9-13.9 -> 6.3-8.5 us (WAL without fsync alone gave about a fifth of that), the
+# 200 ms commits 9.4-15.9 -> 5.8-7.9 us beside 50 ms ones; a larger page cache,
+# checkpoint interval or chunk nothing measurable, one checkpoint at close more
+# (benchmarks/RESULTS.md).
 INSILICO_WRITES = WriteSettings(
-    "insilico", sync_samples="OFF", sync_records="OFF", journal_mode="TRUNCATE"
-)
+    "insilico", sync_samples="OFF", sync_records="OFF", journal_mode="TRUNCATE",
+    commit_interval_s=0.2,
+)  # fmt: skip
 
 WRITE_MODES: dict[str, WriteSettings] = {s.name: s for s in (LIVE_WRITES, INSILICO_WRITES)}
 

@@ -99,8 +99,9 @@ class SessionWriter:
     the default (every record committed at once).
 
     ``mode`` is ``"live"`` (the default: DESIGN §4's durability) or ``"insilico"``
-    (no fsync, fewer checkpoints: for sessions that are rerun rather than recovered;
-    see ``_write_settings``), or a ``WriteSettings``. The stored rows are the same.
+    (a rollback journal, no fsync, a commit every 200 ms: for sessions that can be
+    simulated again; see ``_write_settings``), or a ``WriteSettings``; an explicit
+    ``commit_interval_s`` overrides the mode's. The stored rows are the same.
     """
 
     def __init__(
@@ -108,7 +109,7 @@ class SessionWriter:
         store: SessionStore,
         *,
         queue_batches: int = 8192,
-        commit_interval_s: float = 0.05,
+        commit_interval_s: float | None = None,
         max_chunk_rows: int = 4096,
         wait_timeout_s: float = 30.0,
         wall_clock: Callable[[], str] = utc_now,
@@ -116,6 +117,9 @@ class SessionWriter:
         records_wake: bool = True,
         mode: str | WriteSettings = "live",
     ) -> None:
+        settings = write_settings(mode)
+        if commit_interval_s is None:  # the mode's: 50 ms live
+            commit_interval_s = settings.commit_interval_s
         if queue_batches < 1 or max_chunk_rows < 1 or not commit_interval_s > 0:
             raise ValueError("queue_batches, max_chunk_rows and commit_interval_s must be > 0")
         self._schemas = dict(store.streams)
@@ -140,7 +144,7 @@ class SessionWriter:
             interval_s=commit_interval_s,
             max_rows=max_chunk_rows,
             wall_clock=wall_clock,
-            settings=write_settings(mode),
+            settings=settings,
         )
         self._thread = threading.Thread(target=self._engine.run, name="session-writer", daemon=True)
         self._submit(
@@ -335,6 +339,11 @@ class SessionWriter:
     def settings(self) -> WriteSettings:
         """The SQLite settings the writer's connection commits with."""
         return self._engine.settings
+
+    @property
+    def commit_interval_s(self) -> float:
+        """Seconds between the writer's sample commits."""
+        return self._engine.interval_s
 
     @property
     def applied(self) -> dict[str, str]:

@@ -35,6 +35,7 @@ def test_the_live_engine_writes_with_the_live_settings_created_and_reopened(
         # what SQLite itself reports: WAL, NORMAL (1) between records' FULL commits
         assert w.applied["journal_mode"] == "wal"  # type: ignore[attr-defined]
         assert w.applied["synchronous"] == "1"  # type: ignore[attr-defined]
+        assert w.commit_interval_s == 0.05  # type: ignore[attr-defined]
         sid = rig.runner.session.session_id
     finally:
         rig.engine.stop()
@@ -57,6 +58,8 @@ def test_the_headless_engine_writes_in_silico(tmp_path: Path) -> None:
         writer.flush()
         assert writer.settings is INSILICO_WRITES
         assert writer.applied["synchronous"] == "0"  # OFF
+        assert writer.applied["journal_mode"] == "truncate"
+        assert writer.commit_interval_s == 0.2
     finally:
         he.engine.stop()
 

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from server.storage import TRIAL_INTERRUPTED, DataRoot, Trial
+from server.storage import INSILICO_WRITES, TRIAL_INTERRUPTED, DataRoot, Trial
 
 CHILD = Path(__file__).with_name("_kill_child.py")
 LOSS_BOUND_S = 0.1  # the design's "at most the last ~100 ms"
@@ -70,11 +70,15 @@ class LineReader:
             pass
 
 
+# "insilico": the headless engine's writer (rollback journal, no fsync) survives a killed
+# process the same way (a rerun task continues its session); its bound is its longer
+# commit interval plus the same 50 ms of lag. Only a power cut is its further risk.
+BOUNDS_S = {"live": LOSS_BOUND_S, "insilico": INSILICO_WRITES.commit_interval_s + 0.05}
+
+
 @pytest.mark.slow
-# "insilico": the headless engine's writer (no fsync) survives a killed process the same
-# way (a rerun task continues its session); only a power cut is its risk.
 @pytest.mark.parametrize("mode", ["live", "insilico"])
-def test_sigkill_mid_trial_loses_at_most_100_ms_and_resumes(tmp_path: Path, mode: str) -> None:
+def test_sigkill_mid_trial_loses_at_most_the_bound_and_resumes(tmp_path: Path, mode: str) -> None:
     proc = subprocess.Popen(
         [sys.executable, "-u", str(CHILD), str(tmp_path), mode],
         stdout=subprocess.PIPE,
@@ -116,7 +120,7 @@ def test_sigkill_mid_trial_loses_at_most_100_ms_and_resumes(tmp_path: Path, mode
     last_event_t = max(float(c[3]) for c in committed)
     assert t[-1] >= last_event_t  # a durable commit flushes the samples before it
     print(f"samples lost before the last heartbeat: {1e3 * (last_hb - t[-1]):.1f} ms")
-    assert last_hb - t[-1] <= LOSS_BOUND_S, f"lost {last_hb - t[-1]:.3f} s of samples"
+    assert last_hb - t[-1] <= BOUNDS_S[mode], f"lost {last_hb - t[-1]:.3f} s of samples"
 
     point = store.recover()
     assert (point.block_index, point.trial_index, point.clean_shutdown) == (0, 2, False)

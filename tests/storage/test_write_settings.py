@@ -124,6 +124,16 @@ def test_each_writer_runs_with_its_settings_and_leaves_a_wal_file(root: DataRoot
     assert seen["wal-off"] == seen["live"] | {"synchronous": "0"}
 
 
+def test_the_commit_interval_is_the_modes_unless_given(store: SessionStore) -> None:
+    for mode, want in (("live", 0.05), ("insilico", 0.2)):
+        w = store.writer(mode=mode, start=False)
+        assert w.commit_interval_s == want
+        w.close()
+    w = store.writer(mode="insilico", commit_interval_s=0.01, start=False)
+    assert w.commit_interval_s == 0.01
+    w.close()
+
+
 def _sync_seen(store: SessionStore, settings: WriteSettings) -> list[int]:
     """``PRAGMA synchronous`` inside five commits (records, records, samples, samples,
     records) of a Committer with ``settings`` (its connection set up as the thread's)."""
@@ -191,6 +201,7 @@ def test_settings_are_checked_and_modes_named() -> None:
     assert (LIVE_WRITES.sync_samples, LIVE_WRITES.sync_records) == ("NORMAL", "FULL")
     assert LIVE_WRITES.journal_mode == "WAL"
     assert LIVE_WRITES.wal_autocheckpoint_pages == 1000
+    assert LIVE_WRITES.commit_interval_s == 0.05
 
 
 def test_a_session_killed_mid_commit_in_a_rollback_journal_opens(tmp_path: Path) -> None:
