@@ -23,10 +23,11 @@ Rates (measured, docs/runtime.md):
   15-20 % less writer CPU in ``bench demo``). A caller that waits for a record still
   wakes the writer.
 - ``write_mode`` = "live": the writer's SQLite settings of DESIGN §4 (WAL, NORMAL for
-  samples, FULL for records, a checkpoint every 1000 pages). A headless engine sets
-  "insilico" (no fsync, a checkpoint every 4096 pages; ``server.storage``'s
-  ``INSILICO_WRITES``): a crashed in-silico task is rerun and its file written again,
-  so power-cut durability buys it nothing; the stored rows are the same.
+  samples, FULL for records, 50 ms commits). A headless engine sets "insilico" (a
+  rollback journal, no fsync, 200 ms commits; ``server.storage``'s ``INSILICO_WRITES``):
+  a crashed in-silico task is rerun and continues from what was committed, and a file
+  a power cut spoiled is simulated again, so it needs no power-cut durability; the
+  stored rows are the same (docs/storage.md).
 - the EMG source is read every ``reader_period_s`` = 5 ms (one Myo sample at 200 Hz)
   on a reader thread, so the device read, quality stage and feature filters (about
   as costly as the four controller steps) stay out of the tick.
