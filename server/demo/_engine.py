@@ -49,9 +49,10 @@ HEADLESS_PUBLISH_HZ = 1.0
 # Session time between hand-offs to storage [s]: at >= 50x real time 0.5 s of session
 # time is < 10 ms of wall time, within the live engine's ~100 ms crash budget.
 HEADLESS_FLUSH_S = 0.5
-# The writer's SQLite settings (server.storage._write_settings): no fsync, fewer
-# checkpoints. A crashed in-silico task is rerun (Dask retries it) and its session
-# file written again, so it needs no power-cut durability; the live server keeps its.
+# The writer's SQLite settings (server.storage._write_settings): a rollback journal, no
+# fsync, 200 ms commits. A crashed in-silico task is rerun (Dask retries it) and
+# continues from what was committed; a file a power cut spoiled is simulated again. So
+# it needs no power-cut durability; the live server keeps its (DESIGN §4).
 HEADLESS_WRITE_MODE = "insilico"
 
 
