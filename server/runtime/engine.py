@@ -106,6 +106,7 @@ class Engine:
             reporter=reporter,
             flush_s=cfg.flush_s,
             records_wake=cfg.records_wake,
+            write_mode=cfg.write_mode,
         )
         sources = SourceContext(
             factory=source_factory or make_source,

@@ -6,7 +6,8 @@ samples as chunks of at most ``max_rows`` rows per stream, a ``samples_dropped``
 event if batches were dropped since the last one, then each record in its own
 savepoint (a rejected record, e.g. a duplicate answer, is undone alone). The
 transaction commits with ``synchronous=FULL`` if it holds records, else NORMAL
-(the PRAGMA runs only when the mode changes). A record of one statement needs no
+(the PRAGMA runs only when the mode changes; an in-silico writer's ``WriteSettings``
+give other modes, see ``_write_settings``). A record of one statement needs no
 savepoint: SQLite undoes a failed statement alone.
 Futures resolve after the commit. Any other error (disk full, I/O) stops the
 thread and fails every waiting future.
@@ -31,6 +32,7 @@ from server.storage import _sql_write as w
 from server.storage._errors import StorageWriterError
 from server.storage._records import SAMPLES_DROPPED, Event
 from server.storage._sqlite import connect
+from server.storage._write_settings import LIVE_WRITES, WriteSettings, read_back
 
 SampleBatch = tuple[str, np.ndarray, np.ndarray]  # stream, t_s (n,), rows (n, columns)
 SampleGroup = tuple[SampleBatch, ...]  # one item of the sample queue (one producer call)
@@ -57,11 +59,13 @@ class Committer:
         interval_s: float,
         max_rows: int,
         wall_clock: Callable[[], str],
+        settings: WriteSettings = LIVE_WRITES,
     ) -> None:
         self._db_path = db_path
+        self.settings = settings
         self._samples = samples
         self._durable = durable
-        self._interval_s = interval_s
+        self.interval_s = interval_s
         self._max_rows = max_rows
         self._wall = wall_clock
         self.wake = threading.Event()
@@ -73,14 +77,20 @@ class Committer:
         # does not see it, yet it shares the process's cores with the loop)
         self.cpu_s = 0.0
         self.committed = dict.fromkeys(streams, 0)
+        # the writer thread's CPU by part of a commit [s]: the chunk INSERTs, the records,
+        # and COMMIT itself (WAL frames, fsync and any automatic checkpoint it runs)
+        self.cpu_parts = {"chunks": 0.0, "records": 0.0, "commit": 0.0}
         self._pending: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {s: [] for s in streams}
+        self._scratch: dict[str, np.ndarray] = {}  # per stream: a chunk's columns (_chunks)
         self._drop_lock = threading.Lock()
         self._dropped = [0, 0]  # batches, rows
         self._dropped_recorded = 0
         self._last_t: float | None = None
         # the connection's synchronous mode: switched only when a commit needs the other
-        # one (a run of durable commits pays no PRAGMA pair each); connect() sets NORMAL
-        self._sync_full = False
+        # one (a run of durable commits pays no PRAGMA pair each); apply() sets samples'
+        self._sync = settings.sync_samples
+        # the connection's settings as SQLite reported them after apply() (tests)
+        self.applied: dict[str, str] = {}
 
     def count_drop(self, rows: int, batches: int = 1) -> None:
         """Called by the producer when the sample queue was full."""
@@ -97,10 +107,12 @@ class Committer:
         cpu0 = time.thread_time()
         try:
             conn = connect(self._db_path)
+            self.settings.apply(conn)
+            self.applied = read_back(conn)
         except BaseException as exc:
             self._fail(exc, [])
             return
-        next_commit = time.monotonic() + self._interval_s
+        next_commit = time.monotonic() + self.interval_s
         try:
             while True:
                 self.cpu_s = time.thread_time() - cpu0
@@ -117,27 +129,52 @@ class Committer:
                 if durable or stop or now >= next_commit:
                     if not self._commit(conn, durable):
                         return
-                    next_commit = now + self._interval_s
+                    next_commit = now + self.interval_s
                 if stop and self._samples.empty() and self._durable.empty():
                     return
         finally:
-            conn.close()
+            try:
+                if self.failure is None:
+                    self.settings.restore(conn)
+            finally:
+                conn.close()
             self.cpu_s = time.thread_time() - cpu0
 
     def _chunks(self) -> Iterator[SampleBatch]:
         """Each stream's pending rows as chunks of at most ``max_rows``: ``(stream,
-        t_s (n,), rows (n, columns))``, rows in arrival order."""
+        t_s (n,), columns (columns, n))``, rows in arrival order.
+
+        ``columns`` is C-contiguous little-endian float64, column by column: the chunk
+        blob's own layout, filled straight from the row blocks into a buffer kept per
+        stream (valid until the next chunk: SQLite copies a blob when it binds it). One
+        copy of the rows, no allocation; concatenating the blocks and then copying the
+        transposed rows into bytes made two copies and two fresh arrays of the chunk's
+        size (``bench handoff``: the chunks' part of the writer thread)."""
         for stream, parts in self._pending.items():
             if not parts:
                 continue
-            if len(parts) == 1:
-                t, v = parts[0]
-            else:
-                t = np.concatenate([p[0] for p in parts])
-                v = np.concatenate([p[1] for p in parts], axis=0)
+            t = parts[0][0] if len(parts) == 1 else np.concatenate([p[0] for p in parts])
+            width = parts[0][1].shape[1]
+            n_total = t.shape[0]
+            size = width * min(n_total, self._max_rows)
+            scratch = self._scratch.get(stream)
+            if scratch is None or scratch.shape[0] < size:
+                scratch = self._scratch[stream] = np.empty(size, dtype="<f8")
+            k, i = 0, 0  # the part being copied and the next row of it
+            for a in range(0, n_total, self._max_rows):
+                m = min(self._max_rows, n_total - a)
+                out = scratch[: width * m].reshape(width, m)
+                j = 0
+                while j < m:
+                    rows = parts[k][1]
+                    take = min(m - j, rows.shape[0] - i)
+                    out[:, j : j + take] = rows[i : i + take].T
+                    j += take
+                    i += take
+                    if i == rows.shape[0]:
+                        k, i = k + 1, 0
+                yield stream, t[a : a + m], out
             parts.clear()
-            for i in range(0, t.shape[0], self._max_rows):
-                yield stream, t[i : i + self._max_rows], v[i : i + self._max_rows]
 
     def _dropped_op(self) -> w.Op | None:
         batches, rows = self.dropped()
@@ -156,18 +193,25 @@ class Committer:
         counts = dict.fromkeys(self.committed, 0)
         started = time.monotonic()
         try:
-            if bool(durable) != self._sync_full:
-                conn.execute("PRAGMA synchronous=FULL" if durable else "PRAGMA synchronous=NORMAL")
-                self._sync_full = bool(durable)
+            if (sync := self.settings.sync_of(bool(durable))) != self._sync:
+                conn.execute(f"PRAGMA synchronous={sync}")
+                self._sync = sync
+            c0 = time.thread_time()
             conn.execute("BEGIN IMMEDIATE")
             for stream, t, v in self._chunks():
-                t_max = w.insert_chunk(conn, stream, t, v.T)
+                t_max = w.insert_chunk(conn, stream, t, v)
                 counts[stream] += t.shape[0]
                 self._last_t = t_max if self._last_t is None else max(self._last_t, t_max)
+            c1 = time.thread_time()
             if (op := self._dropped_op()) is not None:
                 op(conn)
             results = [_apply(conn, item) for item in durable]
+            c2 = time.thread_time()
             conn.execute("COMMIT")
+            parts = self.cpu_parts
+            parts["chunks"] += c1 - c0
+            parts["records"] += c2 - c1
+            parts["commit"] += time.thread_time() - c2
         except BaseException as exc:  # disk full, I/O error: stop and report
             if conn.in_transaction:
                 conn.execute("ROLLBACK")
