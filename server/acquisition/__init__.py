@@ -18,7 +18,7 @@ from ._source import (
     SourceStateError,
     default_channel_names,
 )
-from ._synth_kernel import tick_emg_into, tick_emg_pending, tick_emg_set_pending
+from ._synth_kernel import tick_emg_into, tick_emg_out, tick_emg_pending, tick_emg_set_pending
 from ._synth_stream import TickEmgSynth
 from .keyboard import (
     KeyboardMouseConfig,
@@ -74,6 +74,7 @@ __all__ = [
     "synthesize_emg",
     "synthesize_emg_stream",
     "tick_emg_into",
+    "tick_emg_out",
     "tick_emg_pending",
     "tick_emg_set_pending",
     "virtual_drives",

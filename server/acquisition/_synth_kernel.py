@@ -186,6 +186,13 @@ def tick_emg_set_pending(C: np.ndarray, n: int) -> None:
 
 
 @numba.njit(cache=True, nogil=True)
+def tick_emg_out(C: np.ndarray) -> int:
+    """The next free row of the output blocks: the ``n`` samples a ``tick_emg_into``
+    returning ``n`` just wrote are rows ``tick_emg_out(C) - n ..`` (counters ``C``)."""
+    return int(C[C_OUT])
+
+
+@numba.njit(cache=True, nogil=True)
 def tick_emg_into(
     now_s: float, F: np.ndarray, C: np.ndarray, drives: np.ndarray, z: np.ndarray,
     sos: np.ndarray, zi: np.ndarray, mix: np.ndarray, mix2: np.ndarray, forms: np.ndarray,

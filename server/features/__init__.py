@@ -17,6 +17,7 @@ from ._bandpass import NYQUIST_FRACTION, BandpassDesign, design_bandpass
 from ._batch import features_batch
 from ._config import FeatureConfig
 from ._errors import BandClampWarning, FeatureInputError
+from ._kernel import LIVE_NOT_CLEAN, LIVE_TOO_LONG, live_step
 from ._live import LivePipeline
 from ._normalize import (
     DEFAULT_FLOOR,
@@ -45,6 +46,8 @@ __all__ = [
     "FLAG_FILLED",
     "FLAG_NAN",
     "FLAG_SATURATED",
+    "LIVE_NOT_CLEAN",
+    "LIVE_TOO_LONG",
     "NYQUIST_FRACTION",
     "BandClampWarning",
     "BandpassDesign",
@@ -62,5 +65,6 @@ __all__ = [
     "design_bandpass",
     "features_batch",
     "features_stream",
+    "live_step",
     "select_channels",
 ]

@@ -72,6 +72,7 @@ class LivePipeline:
         self._times = self._LF[N_LF + c :]
         self._last = self._LF[N_LF : N_LF + c]
         self._empty_rows = np.zeros((0, c))
+        self._sos = _NO_SOS if features.design is None else features.design.sos
         self._adopt_quality(quality)
         self._adopt_features(features)
         qc = quality.config
@@ -81,7 +82,6 @@ class LivePipeline:
         LF[LF_RAIL_LO] = 0.0 if qc.rail_lo is None else float(qc.rail_lo)
         LF[LF_RAIL_HI] = 0.0 if qc.rail_hi is None else float(qc.rail_hi)
         LI[LI_WINDOW], LI[LI_STEP] = fc.window_n, fc.step_n
-        self._sos = _NO_SOS if features.design is None else features.design.sos
         # warm the compiled fast path now (numba's cache), not in the first live read: on
         # copies, so nothing here is changed
         live_step(
@@ -105,6 +105,9 @@ class LivePipeline:
         # own C-ordered copy, updated in place by the kernel (None: no sample yet)
         zi = np.zeros((0, 2, f.n_channels)) if f.design is None else f.zi
         self._zi = None if zi is None else np.array(zi, dtype=np.float64, order="C")
+        self._fast: tuple[np.ndarray, ...] = ()  # fast_args: (LF, LI, sos, zi, work)
+        if self._zi is not None:
+            self._fast = (self._LF, self._LI, self._sos, self._zi, self._work)
         r = f.ring.shape[0]
         self._work[:r] = f.ring
         self._LI[LI_RING_N] = r
@@ -185,6 +188,27 @@ class LivePipeline:
             if k == 0:
                 return self._empty_rows, _EMPTY_T
         return self._general(t, x)
+
+    # ----- a read that ran live_step itself (a fused compiled read) --------------------
+
+    @property
+    def lock(self) -> threading.Lock:
+        """Held around a fused read's ``live_step`` and its :meth:`rows_of`, as
+        :meth:`process` holds it (never while calling :meth:`process`)."""
+        return self._lock
+
+    @property
+    def fast_args(self) -> tuple[np.ndarray, ...]:
+        """``live_step``'s state arguments after ``t`` and ``x``: ``(LF, LI, sos, zi,
+        work)``, for a compiled read that runs it on its own new samples; empty while
+        the fast path cannot apply (before the first sample). A chunk that ``live_step``
+        refuses (< 0: nothing touched) goes to :meth:`process` as it is."""
+        return self._fast
+
+    def rows_of(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` > 0 rows (k, c) and times (k,) the last ``live_step`` on
+        :attr:`fast_args` wrote (copies, as :meth:`process` returns them)."""
+        return self._rows[:k].copy(), self._times[:k].copy()
 
     def _general(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         clean, q = check_quality(t, x, self._quality())

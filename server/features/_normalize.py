@@ -82,14 +82,16 @@ class Normalizer(BaseModel):
         if type(r) is not np.ndarray or r.dtype != _F64:  # else asarray returns r itself
             r = np.asarray(rows, dtype=np.float64)
         maxima = _maxima(self.max_per_channel)
-        if r.shape[-1] != maxima.shape[0]:
+        shape = r.shape
+        if shape[-1] != maxima.shape[0]:
             raise FeatureInputError(
                 f"rows: expected {self.n_channels} channels, got shape {r.shape}"
             )
-        if r.ndim == 2 or r.ndim == 1:
+        nd = len(shape)
+        if nd == 2 or nd == 1:
             # the live path (a row or two every 40 ms): one compiled pass, same numbers
-            out = np.empty(r.shape)
-            if r.ndim == 2:
+            out = np.empty(shape)
+            if nd == 2:
                 ok = normalise_into(r, maxima, self.floor, out)
             else:
                 ok = normalise_into(r.reshape(1, -1), maxima, self.floor, out.reshape(1, -1))

@@ -8,9 +8,9 @@ samples due (``TickEmgSynth``: those of ``synthesize_emg_stream``, Myo-like). Wh
 no cue is shown (the trial blocks) a read, its ticks and its EMG, is one compiled call
 (``_reach_kernel.participant_read``) on the policy's array state (``_policy_compiled``),
 with the numbers of the readable :class:`ReachingPolicy`; the cue follower steps in
-Python (``_cue_ticks``). The data depend only on the tick grid and what the screen
-showed, never on how often ``read`` is called (beyond the screen being sampled at the
-reads).
+Python (``_cue_ticks``); ``read_features`` adds the front end's feature step to that
+call (``_fused_read``). The data depend only on the tick grid and what the screen
+showed, never on how often ``read`` is called (beyond the screen being sampled).
 
 The screen callable returns a :class:`ScreenView`, or a pair ``(cursor_rad,
 target_rad)`` (either may be None); a pair, and a ScreenView without cue, are read
@@ -39,7 +39,8 @@ from server.acquisition import (
 
 from . import _reach_kernel as rk
 from ._body import VirtualBody
-from ._cue_ticks import follow_cue, room
+from ._cue_ticks import follow_cue
+from ._fused_read import FEATURES_NOT_RUN, read_features
 from ._individual import (
     STREAM_EMG,
     STREAM_FOLLOW,
@@ -54,6 +55,7 @@ from ._live_follow import CueFollower
 from ._mocap import VirtualMocap
 from ._policy_compiled import CompiledPolicy
 from ._reach_kernel import V_MEAS_FE, V_MEAS_URD, participant_read
+from ._read_status import resolve
 from ._screen import ScreenFn, ScreenView, as_view
 from ._strategy import KEEPS_LOW, ReachingStrategy
 
@@ -63,6 +65,7 @@ PAPER_CONTACT_RAD = math.radians(1.4)  # (8 + 6) dp at 10 px/deg (protocols/pape
 # keep them all; a consumer that drains at least this often loses none.
 MOCAP_CAPACITY = 4096
 _NAN = math.nan
+_STREAMING = ConnectionState.STREAMING
 
 
 class VirtualParticipantSource(EmgSource):
@@ -194,6 +197,7 @@ class VirtualParticipantSource(EmgSource):
         self._reached = False
         self._measured = None
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
+        self._fused_fast: tuple[np.ndarray, ...] = ()  # the pipeline's, in _fused_args
         self._kernel_args()
         self._ready = True
         self._transition(ConnectionState.STREAMING, "connected", f"virtual {prof} seed {seed}")
@@ -256,6 +260,7 @@ class VirtualParticipantSource(EmgSource):
             self._V, p.SP, p.PS, p.PI, p.ring, p.zbuf, S, bring, P, Z, self._mocap.noise,
             self._cnt, self._mring, self._drives, *self._emg.kernel_args(),
         )  # fmt: skip
+        self._fused_args: tuple[np.ndarray, ...] | None = None  # read_features' (again)
 
     def _enter_kernel(self) -> None:
         """Hand the body's and the motion capture's counters to the compiled reads."""
@@ -294,43 +299,20 @@ class VirtualParticipantSource(EmgSource):
         """The ticks due by ``now_s`` and (``emg``) the EMG samples due: while reaching,
         one compiled call (``participant_read``) for both."""
         n_due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) + 1
-        cursor = target = _NAN  # NaN: not shown
         if n_due > self._k:
-            v = self._screen() if self._screen is not None else None
-            if type(v) is tuple:  # the engine's trial screens (_select.screen_of)
-                (cur, tgt), cue = v, None
-            elif type(v) is ScreenView and v.cue_rad is None:
-                cur, tgt, cue = v.cursor_rad, v.target_rad, None
-            else:
-                cur, tgt, cue, instruction = as_view(v)
-            if cue is not None:
-                follow_cue(self, n_due, cue, instruction)
-            else:
-                if self._following:
-                    self.policy.reset(self._t0 + self._k * self.dt_s, self._q_int)
-                    self._following = False
-                if not self._in_kernel:
-                    self._enter_kernel()
-                self._reached = True
-                if cur is not None:
-                    cursor = float(cur)
-                if tgt is not None:
-                    target = float(tgt)
+            cursor, target = self._look(n_due)
         elif not emg:
             return self._empty_chunk
+        else:
+            cursor = target = _NAN  # NaN: not shown
         emg_now_s = now_s if emg else _NAN
         try:
             r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
             if r < 0:  # Python's part first: a refill, a larger buffer, the warm-up
-                self._measured_from_kernel()  # of the ticks before the status
-                while r < 0:
-                    out = self._handle(-r, now_s, n_due)
-                    if out is not None:  # the EMG's numpy path
-                        self._k = max(self._k, n_due)
-                        self._measured_from_kernel()
-                        return EmgChunk.trusted(*out) if out[0].shape[0] else self._empty_chunk
-                    r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
-                self._measured_from_kernel()
+                out = resolve(self, r, now_s, n_due, cursor, target, emg_now_s)
+                if type(out) is not int:  # the EMG's numpy path
+                    return EmgChunk.trusted(*out) if out[0].shape[0] else self._empty_chunk
+                r = out
         except BaseException:
             self._k = int(self._cnt[rk.C_K])  # the ticks stepped before the error
             self._measured_from_kernel()
@@ -344,36 +326,75 @@ class VirtualParticipantSource(EmgSource):
             return self._empty_chunk
         return EmgChunk.trusted(*self._emg.take(r >> 1))
 
+    def read_features(self, fast: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, int]:
+        """``read()``'s samples ``(t (n,) [s], x (n, c))`` (trusted float64) and ``k``, what
+        the pipeline's ``live_step`` on ``fast`` (``LivePipeline.fast_args``, under its
+        lock) returned for them in the same compiled call (``_fused_read``): rows written
+        (>= 0), or < 0 (refused, nothing touched, or not run): then the caller processes
+        ``(t, x)``."""
+        if self._state is not _STREAMING or not fast:
+            chunk = self.read()
+            return chunk.t_s, chunk.samples, FEATURES_NOT_RUN
+        now_s = float(self._clock())
+        n_due = math.floor((now_s - self._t0) / self.dt_s + 1e-9) + 1
+        if n_due > self._k:
+            cursor, target = self._look(n_due)  # may replace arrays (_kernel_args)
+        else:
+            cursor = target = _NAN
+        args = self._fused_args  # this read's and the pipeline's arrays, joined once
+        if args is None or self._fused_fast is not fast:
+            args = self._fused_args = (*self._args, *fast)
+            self._fused_fast = fast
+        try:
+            r, k = read_features(n_due, cursor, target, now_s, *args)
+            if r < 0:  # as in _run; the samples then go through the pipeline's process
+                out = resolve(self, r, now_s, n_due, cursor, target, now_s)
+                if type(out) is not int:
+                    return out[0], out[1], FEATURES_NOT_RUN
+                r, k = out, FEATURES_NOT_RUN
+        except BaseException:
+            self._k = int(self._cnt[rk.C_K])
+            self._measured_from_kernel()
+            raise
+        if n_due > self._k:
+            self._k = n_due
+        if r & 1:
+            V = self._V
+            self._measured = (float(V[V_MEAS_FE]), float(V[V_MEAS_URD]))
+        if r < 2:
+            e = self._empty_chunk
+            return e.t_s, e.samples, FEATURES_NOT_RUN
+        t, x = self._emg.take(r >> 1)
+        return t, x, k
+
+    def _look(self, n_due: int) -> tuple[float, float]:
+        """The screen at a read with new ticks: (cursor, target) [rad] for the compiled
+        ticks (NaN: not shown); while a cue is shown its ticks stepped here, (NaN, NaN)."""
+        cursor = target = _NAN
+        v = self._screen() if self._screen is not None else None
+        if type(v) is tuple:  # the engine's trial screens (_select.screen_of)
+            (cur, tgt), cue = v, None
+        elif type(v) is ScreenView and v.cue_rad is None:
+            cur, tgt, cue = v.cursor_rad, v.target_rad, None
+        else:
+            cur, tgt, cue, instruction = as_view(v)
+        if cue is not None:
+            follow_cue(self, n_due, cue, instruction)
+        else:
+            if self._following:
+                self.policy.reset(self._t0 + self._k * self.dt_s, self._q_int)
+                self._following = False
+            if not self._in_kernel:
+                self._enter_kernel()
+            self._reached = True
+            if cur is not None:
+                cursor = float(cur)
+            if tgt is not None:
+                target = float(tgt)
+        return cursor, target
+
     def _measured_from_kernel(self) -> None:
         """The latest motion-capture sample as the compiled read left it."""
         V = self._V
         if V[rk.V_MEAS_SHOWN]:
             self._measured = (float(V[V_MEAS_FE]), float(V[V_MEAS_URD]))
-
-    def _handle(
-        self, status: int, now_s: float, n_due: int
-    ) -> tuple[np.ndarray, np.ndarray] | None:
-        """Python's part of a ``participant_read`` status: a refill, a larger buffer, or
-        the EMG's (its numpy path's samples, returned)."""
-        if status >= rk.STATUS_EMG:
-            out = self._emg.handle(status - rk.STATUS_EMG, now_s, self._drives)
-            if out is None:
-                self._kernel_args()
-            return out
-        cnt, body = self._cnt, self._body
-        if status == rk.STATUS_BODY_NOISE:  # where VirtualBody.step draws its next block
-            body.stepped(int(cnt[rk.C_BODY_K]) - body.steps, int(cnt[rk.C_BODY_ZI]))
-            body.refill_noise()
-            cnt[rk.C_BODY_ZI] = body.noise_row
-            self._karr = body.kernel_arrays()
-        elif status == rk.STATUS_MOCAP_NOISE:  # where VirtualMocap.measure draws
-            self._mocap.refill()
-            cnt[rk.C_MOCAP_I] = self._mocap.index
-        elif status == rk.STATUS_NORMALS:
-            self.policy.refill_normals()
-        elif status == rk.STATUS_RING:
-            self.policy.grow_history()
-        else:  # STATUS_ROOM: the drives of the ticks left do not fit
-            self._drives = room(self._drives, self._emg.n_drives, n_due - int(cnt[rk.C_K]))
-        self._kernel_args()
-        return None

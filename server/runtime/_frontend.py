@@ -139,6 +139,10 @@ class EmgFrontEnd:
         self.read_errors = 0
         self.last_error = ""
         self.read_compute = Histogram()
+        # A source whose read can run the pipeline's live step in its own compiled call
+        # (the virtual participant: read_features) hands over trusted float64 arrays on
+        # the engine's clock: _read_fused, the same numbers in fewer Python steps.
+        self._fused = self.same_clock and callable(getattr(source, "read_features", None))
 
     @property
     def quality(self) -> QualityState:
@@ -152,8 +156,44 @@ class EmgFrontEnd:
 
     # ----- reading (inline on the loop thread, or on the reader thread) ------------------
 
+    def _read_fused(self, now_s: float) -> _Read:
+        """``_read_once`` for a source with ``read_features`` (see ``__init__``): the
+        read and the features in one compiled call, the general path only for a chunk
+        the fast path refuses."""
+        source = self.source
+        pipe = self._pipeline
+        with self.source_lock:
+            with pipe.lock:
+                t, samples, k = source.read_features(pipe.fast_args)
+                if k > 0:
+                    rows, times = pipe.rows_of(k)
+                else:
+                    rows, times = _EMPTY_ROWS, _EMPTY_T
+            events = source.drain_events()
+        n = samples.shape[0]
+        if n:
+            if k < 0:  # not run, or refused with nothing touched: the general path
+                rows, times = pipe.process(t, samples)
+                if not rows.shape[0]:
+                    rows, times = _EMPTY_ROWS, _EMPTY_T
+            if rows.shape[0]:
+                self.latest_rms = rows[-1]
+            self.samples_total += n
+            self.arrival_s = now_s
+            self.last_sample_t_s = float(t[-1])
+        else:
+            t, samples = _EMPTY_T, _EMPTY_ROWS
+        angle = source.measured_angle  # None, or a pair of floats as _angle_pair gives
+        if angle is not None:
+            if type(angle[0]) is not float or type(angle[1]) is not float:
+                angle = _angle_pair(angle)
+            self.measured_angle = angle
+        return now_s, t, samples, rows, times, events
+
     def _read_once(self, now_s: float) -> _Read:
         """Read and process whatever the source has now (no sinks called here)."""
+        if self._fused:
+            return self._read_fused(now_s)
         source = self.source
         with self.source_lock:
             chunk = source.read()
@@ -196,14 +236,23 @@ class EmgFrontEnd:
         Sinks (raw storage, connection events) and the watchdog run here, on the
         loop thread, in both modes.
         """
-        if self._thread is None:  # inline: one read
-            _, t, samples, rows, times, events = self._read_once(now_s)
-            self._deliver(t, samples, events)
+        if self._thread is None:  # inline: one read, its sinks as _deliver calls them
+            if self._fused:
+                _, t, samples, rows, times, events = self._read_fused(now_s)
+            else:
+                _, t, samples, rows, times, events = self._read_once(now_s)
+            for ev in events:
+                self._on_connection(ev)
             n = t.shape[0]
+            if n:
+                self._on_raw(t, samples)
         else:
             n, rows, times = self._drain()
         wd = self.watchdog.update(now_s, n)
-        return FrontEndOutput(n, rows, times, self.arrival_s, self.last_sample_t_s, wd)
+        # the named tuple's own __new__ is a Python function around this same call
+        return _new_tuple(
+            FrontEndOutput, (n, rows, times, self.arrival_s, self.last_sample_t_s, wd)
+        )
 
     def _deliver(self, t: np.ndarray, samples: np.ndarray, events: list[Any]) -> None:
         """A read's connection events and raw samples to their sinks (loop thread)."""
@@ -278,5 +327,6 @@ class EmgFrontEnd:
 
 
 _EMPTY_ROWS = np.zeros((0, 0))
+_new_tuple = tuple.__new__
 _F64 = np.dtype(np.float64)
 _EMPTY_T = np.zeros(0)
