@@ -7,6 +7,8 @@ cleans the samples and streams the RMS features, and the rows are normalised as 
 session does. Printed per tick, in µs of process CPU (min over ``--repeat`` runs):
 
 - ``read``: the participant's ``read()`` alone (its ticks and its EMG);
+- ``fused``: its ``read_features``, the read and the features' live step in one
+  compiled call, with the rows taken (what the front end's fused read is built on);
 - ``poll``: the whole front end of a tick, plus the normalisation of its rows.
 
 The digest covers every raw sample and time, every feature row, time and normalised
@@ -72,6 +74,15 @@ def _run(seed: int, sim_s: float, what: str, digest: hashlib._Hash | None = None
         def step(now: float) -> None:
             src.read()
 
+    elif what == "fused":
+        pipe = fe._pipeline
+
+        def step(now: float) -> None:
+            with pipe.lock:
+                _, _, k = src.read_features(pipe.fast_args)
+                if k > 0:
+                    pipe.rows_of(k)
+
     else:
 
         def step(now: float) -> None:
@@ -107,8 +118,10 @@ def main(argv: list[str] | None = None) -> int:
     _run(args.seed, args.sim_s, "poll", h)
     print(f"front end digest (raw, rows, times, normalised, angle): {h.hexdigest()[:16]}")
     read_us = min(_run(args.seed, args.sim_s, "read") for _ in range(args.repeat))
+    fused_us = min(_run(args.seed, args.sim_s, "fused") for _ in range(args.repeat))
     poll_us = min(_run(args.seed, args.sim_s, "poll") for _ in range(args.repeat))
     print(f"participant read: {read_us:.1f} µs CPU per tick")
+    print(f"participant read + features, one compiled call: {fused_us:.1f} µs CPU per tick")
     print(f"front end (poll + normalise): {poll_us:.1f} µs CPU per tick")
     print(f"headline: front end {poll_us:.1f} µs CPU per {TICK_S * 1e3:g} ms tick")
     return 0

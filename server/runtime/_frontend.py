@@ -12,6 +12,10 @@ device read and the feature filters do not count against the tick's budget):
    its counts are in ``quality``), then the streaming band-pass/rectify/RMS;
 5. the stall watchdog sees whether samples arrived.
 
+A source with ``read_features`` (the virtual participant, on the engine's clock) does
+1 and the clean-chunk part of 4 in one compiled call (``_read_fused``); the quality
+stage's general path then runs only for a chunk that call refused.
+
 The output (``FrontEndOutput``) carries the new RMS rows (raw units), their times,
 the arrival time of the newest sample (for latency figures) and the latest measured
 wrist angle, if the source provides one (``measured_angle`` on its chunks or on the
