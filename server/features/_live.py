@@ -55,10 +55,14 @@ _F64 = np.dtype(np.float64)
 class LivePipeline:
     """Quality stage and streaming RMS of one live stream (state kept between reads)."""
 
-    def __init__(self, quality: QualityState, features: FeatureState) -> None:
+    def __init__(
+        self, quality: QualityState, features: FeatureState, lock: threading.Lock | None = None
+    ) -> None:
+        """``lock``: the lock to take (default: one of its own); a caller that reads its
+        source under a lock of its own may share it, and take one lock per read."""
         if quality.last.shape[0] != features.n_channels:
             raise ValueError("quality and features states have different channel counts")
-        self._lock = threading.Lock()
+        self._lock = threading.Lock() if lock is None else lock
         c = self._c = features.n_channels
         fc = features.config
         k_cap = (LIVE_CHUNK_MAX + fc.step_n - 1) // fc.step_n + 1

@@ -118,9 +118,15 @@ class EmgFrontEnd:
         self.feature_config = feature_config
         qc = QualityConfig(fs_hz=self.fs_hz, rail_lo=rails[0], rail_hi=rails[1])
         # quality stage then streaming features, one compiled call per clean read
+        # The source is only touched under this lock (the reader thread reads it, the
+        # API thread feeds keyboard/mouse messages to it); the pipeline takes it too, so
+        # that a fused read (_read_fused) takes one lock. Never held while calling the
+        # pipeline's process, quality or features.
+        self.source_lock = threading.Lock()
         self._pipeline = LivePipeline(
             QualityState.initial(qc, self.n_channels),
             FeatureState.initial(feature_config, self.n_channels),
+            self.source_lock,
         )
         self._on_raw = on_raw
         self._on_connection = on_connection
@@ -134,9 +140,6 @@ class EmgFrontEnd:
         self.latest_rms = np.zeros(self.n_channels)
         self.measured_angle: tuple[float, float] | None = None
         self.samples_total = 0
-        # The source is only touched under this lock (the reader thread reads it, the
-        # API thread feeds keyboard/mouse messages to it).
-        self.source_lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._queue: deque[_Read] = deque()
@@ -166,13 +169,12 @@ class EmgFrontEnd:
         the fast path refuses."""
         source = self.source
         pipe = self._pipeline
-        with self.source_lock:
-            with pipe.lock:
-                t, samples, k = source.read_features(pipe.fast_args)
-                if k > 0:
-                    rows, times = pipe.rows_of(k)
-                else:
-                    rows, times = _EMPTY_ROWS, _EMPTY_T
+        with self.source_lock:  # also the pipeline's lock (__init__)
+            t, samples, k = source.read_features(pipe.fast_args)
+            if k > 0:
+                rows, times = pipe.rows_of(k)
+            else:
+                rows, times = _EMPTY_ROWS, _EMPTY_T
             events = source.drain_events()
         n = samples.shape[0]
         if n:
