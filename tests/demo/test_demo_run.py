@@ -124,9 +124,15 @@ def test_killed_demo_leaves_valid_analysable_sessions(demo: dict) -> None:
     # The first participant finished: 4 blocks x 4 trials, all analysed.
     assert len(first.rows) == 16
     # The second was killed during its first block, right after its third trial: the
-    # kill loses what the writer had not committed yet (at most that trial's row).
+    # kill loses what the writer had not committed yet. How many trials that is depends
+    # on the loop's speed (the in-silico writer commits every 200 ms of wall time, which
+    # is several simulated trials at 200x: docs/storage.md), so the test demands only
+    # what holds at any speed: no more than the finished trials, and a prefix of them
+    # (the continued demo below runs the rest).
     second = rows[demo["sessions"]["VA02"]]
-    assert 2 <= len(second.rows) <= 3
+    assert len(second.rows) <= 3
+    stored = [(r.labels.block_index, r.labels.trial_index) for r in second.rows]
+    assert stored == [(0, i) for i in range(len(stored))]
     assert demo["interim"].trials_csv.is_file()
 
 
