@@ -7,9 +7,15 @@ the check). Calibration: for each contraction of the protocol a rest of ``rest_s
 then the contraction for ``contraction_s``; each channel's maximum raw RMS over the
 contraction periods gives the ``Normalizer`` (stored with the ``calibration_done``
 event, so a reopened session finds it). Pausing restarts the current contraction;
-``redo`` repeats the last finished one (its rows are discarded). A stalled source (no
-samples for the watchdog's timeout) holds the rest and restarts a contraction under way
-(``contraction_aborted`` with reason "source_stalled"): its maxima are not taken over a gap.
+``redo`` repeats the last finished one (its rows are discarded).
+
+A stalled source (no samples for the watchdog's timeout) holds the rest. A contraction
+under way is judged by its samples, not by when they arrive: samples that come late but
+whole (a starved reader thread, a bursty network stream) complete it as if on time, and
+it ends only once they have come. More samples lost in it than the stall timeout's worth
+(the quality stage's dropout counts) restart it (``contraction_aborted``, reason
+"source_stalled"), so its maxima are never taken over a gap; so does a stall that
+outlasts a whole contraction, at once: the participant is not kept contracting.
 """
 
 from __future__ import annotations
@@ -23,6 +29,15 @@ from server.runtime._activity import Activity, CommandRefusedError, Screen, Tick
 from server.runtime._session import LiveSession
 
 PROGRESS_PERIOD_S = 0.25
+
+
+def _lost(session: LiveSession) -> int:
+    """Samples the quality stage found missing so far (filled or not); 0 without a source."""
+    fe = session.frontend
+    if fe is None:
+        return 0
+    rep = fe.quality.report
+    return int(rep.n_filled + rep.n_unfilled)
 
 
 def _quality_counts(session: LiveSession) -> tuple[np.ndarray, np.ndarray]:
@@ -131,6 +146,8 @@ class Calibration(Activity):
         self.contracting = False
         self._t_phase = 0.0
         self._rows: list[list[np.ndarray]] = [[] for _ in self.contractions]
+        self._last_row_t = 0.0  # session time of the tick with the newest rows [s]
+        self._lost0 = 0  # samples the quality stage had found missing at its start
         self.normalizer: Normalizer | None = None
 
     def start(self, t_s: float, session: LiveSession) -> None:
@@ -164,18 +181,30 @@ class Calibration(Activity):
             return
         t, s = ctx.t_s, ctx.session
         fe = s.frontend
-        if fe is not None and fe.watchdog.stalled:
-            # No samples for the stall timeout: a contraction under way would be measured
-            # without its signal, so it starts again (after a fresh rest) once they flow.
+        stalled = fe is not None and fe.watchdog.stalled
+        if not self.contracting:
+            if stalled:  # the rest is held until samples flow
+                self._t_phase = t
+            elif t - self._t_phase >= self.rest_s - 1e-9:
+                self.contracting, self._t_phase = True, t
+                self._last_row_t, self._lost0 = t, _lost(s)
+                s.emit("contraction_start", t, {"contraction": self.contractions[self.index]})
+                self._progress(t, s)
+            return
+        if fe is not None and _lost(s) - self._lost0 > fe.watchdog.timeout_s * fe.source.fs_hz:
+            # More samples lost in this contraction than the stall timeout's worth (the
+            # quality stage fills short dropouts, holding the last value): its maxima
+            # would be taken over a gap.
             self._restart(t, s, "source_stalled")
             return
-        if self.contracting and ctx.rows_raw.shape[0]:
+        if ctx.rows_raw.shape[0]:
+            self._last_row_t = t
             self._rows[self.index].append(ctx.rows_raw.copy())
-        if not self.contracting and t - self._t_phase >= self.rest_s - 1e-9:
-            self.contracting, self._t_phase = True, t
-            s.emit("contraction_start", t, {"contraction": self.contractions[self.index]})
-            self._progress(t, s)
-        elif self.contracting and t - self._t_phase >= self.contraction_s - 1e-9:
+        if stalled:
+            if t - self._last_row_t > self.contraction_s:
+                self._restart(t, s, "source_stalled")  # not kept contracting for long
+            return  # the end waits for the rows still to come
+        if t - self._t_phase >= self.contraction_s - 1e-9:
             s.emit("contraction_end", t, {"contraction": self.contractions[self.index]})
             self.contracting, self._t_phase = False, t
             self.index += 1

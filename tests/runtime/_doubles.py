@@ -168,7 +168,9 @@ class SineSource(EmgSource):
     Every channel is a 50 Hz sine sampled at 200 Hz (samples A·(0, 1, 0, -1)), whose
     amplitude follows the drives of ``update(msg)`` (``virtual_drives``: extensor on
     channel 4, flexor on channel 8; other channels a small constant), so the RMS
-    features are deterministic. ``stalled = True`` makes ``read`` deliver nothing.
+    features are deterministic. ``stalled = True`` makes ``read`` deliver nothing (the
+    samples due are lost); ``held = True`` delivers nothing now and all of them, with
+    their own times, at the first read after it (late but whole: a starved reader).
     ``measured_angle`` = 60 deg * wrist (rad), like a goniometer.
     """
 
@@ -179,6 +181,7 @@ class SineSource(EmgSource):
         self._drives = np.array([self._cfg.rest_drive, self._cfg.rest_drive])
         self._schedule: SampleSchedule | None = None
         self.stalled = False
+        self.held = False
         self.measured_angle: float = 0.0
         self.last_seq = -1
 
@@ -204,6 +207,8 @@ class SineSource(EmgSource):
 
     def read(self) -> EmgChunk:
         assert self._schedule is not None
+        if self.held:
+            return EmgChunk.empty(8)
         idx = self._schedule.take(self._clock())
         if self.stalled:
             return EmgChunk.empty(8)
