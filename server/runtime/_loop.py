@@ -118,8 +118,9 @@ class LoopRunner:
         stopped, sleep_until, clock_now = self._stop.is_set, clock.sleep_until, clock.now
         add_compute, add_lateness = self.compute.add, self.lateness.add
         half_T = 0.5 * T
-        while not stopped() and (n_ticks is None or done < n_ticks):
-            deadline = t0 + k * T
+        limit = math.inf if n_ticks is None else n_ticks
+        deadline = t0 + k * T
+        while done < limit and not stopped():
             sleep_until(deadline)
             now = clock_now()
             lateness = now - deadline
@@ -146,12 +147,15 @@ class LoopRunner:
             add_lateness(lateness)
             self.ticks += 1
             done += 1
-            if end > t0 + (j + 1) * T:
+            # The next deadline, t0 + k*T for the next k: computed once, for the overrun
+            # test and the next iteration.
+            k = j + 1
+            deadline = t0 + k * T
+            if end > deadline:
                 self.overruns += 1
-                skipped = max(0, math.floor((end - t0) / T + 1e-9) - (j + 1))
+                skipped = max(0, math.floor((end - t0) / T + 1e-9) - k)
                 self.recent_overruns.append(Overrun(j, compute, lateness, skipped))
             prev = j
-            k = j + 1
         self._next_k = k
 
     def _report(self, exc: BaseException, info: TickInfo) -> None:

@@ -33,14 +33,21 @@ class Histogram:
         self.peak_s = 0.0
 
     def add(self, x_s: float) -> None:
-        """Record one duration (negative values are clamped to 0)."""
-        x = x_s if x_s > 0.0 else 0.0
-        i = int(x / self.bin_s)
-        self._counts[i if i < self.n_bins else self.n_bins] += 1
+        """Record one duration (negative values and NaN are clamped to 0).
+
+        A zero (every lateness and compute time of a loop on a ``FakeClock``) only counts
+        in bin 0: adding 0.0 to ``total_s`` or comparing it with ``peak_s`` changes
+        nothing. ``tests/runtime/test_stats.py`` holds the one-path version as the
+        reference."""
+        if x_s > 0.0:
+            i = int(x_s / self.bin_s)
+            self._counts[i if i < self.n_bins else self.n_bins] += 1
+            self.total_s += x_s
+            if x_s > self.peak_s:
+                self.peak_s = x_s
+        else:
+            self._counts[0] += 1
         self.count += 1
-        self.total_s += x
-        if x > self.peak_s:
-            self.peak_s = x
 
     def percentile(self, p: float) -> float:
         """Upper edge of the bin holding the ``p``-th percentile (``p`` in [0, 100]), s."""
