@@ -148,7 +148,7 @@ class Ticker:
             s.faults.record("activity", t, f"{type(exc).__name__}: {exc}")
         c2 = perf_counter()
         s.maybe_flush(t)
-        if t >= self._next_frame_s and not self.on_demand:
+        if not self.on_demand and t >= self._next_frame_s:
             self._next_frame_s = _next_slot(self._next_frame_s, self.frame_period_s, t)
             self._publish_frame(runner, t)
         if self._offer_scene is not None and t >= self._next_scene_s:

@@ -125,6 +125,8 @@ class Engine:
             offer_state=self.pump.offer,
             offer_scene=None if self.scene_pump is None else self.scene_pump.offer,
         )
+        # Bound once: Engine._tick reads the clock every tick (the engine's clock never changes).
+        self._clock_now = self.clock.now
         self.loop = LoopRunner(cfg.tick_hz, self._tick, self.clock, on_error=self._tick_error)
         self.gc = GcMonitor()
         # Tick p99 and missed deadlines of the last minute, published once a second.
@@ -199,7 +201,7 @@ class Engine:
             if runner is None:
                 return
             self.ticker.tick(runner, info)
-            runner.session.last_tick_compute_s = self.clock.now() - info.now_s
+            runner.session.last_tick_compute_s = self._clock_now() - info.now_s
 
     def _tick_error(self, exc: BaseException, info: TickInfo) -> None:
         t = info.now_s if self.runner is None else self.runner.session.time(info.now_s)
