@@ -140,7 +140,9 @@ class Ticker:
         if steps.shape[0]:
             # The last step is at t: t + (-0.0) is t itself, bit for bit.
             s.t_sim_s = t
-        ctx = TickContext(t, steps, rows_raw, rows_norm, fe_out, s)
+        # The named tuple built by tuple.__new__ directly: the same object as
+        # TickContext(...) without its generated Python __new__ (~0.2 µs per tick).
+        ctx = _new_tuple(TickContext, (t, steps, rows_raw, rows_norm, fe_out, s))
         try:
             runner.on_tick(ctx)
             s.screen = runner.screen()  # read by a virtual participant's source
@@ -223,3 +225,4 @@ def _next_slot(slot_s: float, period_s: float, t_s: float) -> float:
 
 
 _EMPTY = np.zeros((0, 0))
+_new_tuple = tuple.__new__

@@ -16,6 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from server.runtime import _ticker as ticker_module
+from server.runtime._activity import BLANK_SCREEN, TickContext
 from server.runtime._clock import FakeClock
 from server.runtime._loop import LoopRunner, TickInfo, skipped_to
 from server.runtime._ticker import Ticker
@@ -166,3 +168,50 @@ def test_fake_clock_wakes_at_positive_zero_as_the_reference() -> None:
     b.sleep_until(-0.0)
     assert a.now() == b.now() == 0.0
     assert math.copysign(1.0, a.now()) == math.copysign(1.0, b.now()) == 1.0
+
+
+# ----- the tick's context --------------------------------------------------------------
+
+
+def test_the_tick_context_equals_the_named_tuple_constructor() -> None:
+    """``Ticker.tick`` builds its ``TickContext`` with ``tuple.__new__``; the reference is
+    the constructor ``TickContext(t_s, step_t_s, rows_raw, rows_norm, fe, session)``."""
+    seen: list[TickContext] = []
+
+    class _Faults:
+        def record(self, kind: str, t_s: float, detail: str) -> None:
+            raise AssertionError(f"{kind}: {detail}")
+
+    class _Session:
+        clock_t0_s, t_offset_s, t_sim_s = 0.0, 0.25, 0.0
+        frontend = None
+        faults = _Faults()
+
+        def time(self, t_loop_s: float) -> float:
+            return t_loop_s - self.clock_t0_s + self.t_offset_s
+
+        def maybe_flush(self, t_s: float) -> None:
+            pass
+
+    class _Runner:
+        session = _Session()
+        phase = "block"
+
+        def on_tick(self, ctx: TickContext) -> None:
+            seen.append(ctx)
+
+        def screen(self) -> tuple:
+            return BLANK_SCREEN
+
+    ticker = _ticker()
+    ticker.frames_on_demand()
+    runner = _Runner()
+    ticker.tick(runner, TickInfo(3, 0.012, 0.012, 1))  # type: ignore[arg-type]
+    (ctx,) = seen
+    t = 0.012 + 0.25
+    rows = ticker_module._EMPTY  # the ticker's rows without a front end
+    ref = TickContext(t, ctx.step_t_s, rows, None, None, runner.session)  # type: ignore[arg-type]
+    assert type(ctx) is TickContext
+    assert ctx == ref and ctx._fields == ref._fields
+    assert ctx.t_s == t and ctx.session is runner.session and ctx.fe is None
+    assert ctx.step_t_s.tobytes() == (t + -STEP_S * np.arange(3, -1, -1.0)).tobytes()
