@@ -12,6 +12,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+# reserve's cached views at most (a tick's blocks use a few dozen; odd sizes beyond
+# this bound are sliced each time)
+_MAX_VIEWS = 4096
+
 Sink = Callable[[np.ndarray, np.ndarray], None]  # (t_s (n,), rows (n, columns)), both copies
 
 
@@ -34,6 +38,7 @@ class RowBuffer:
         self._rows = np.full((flush_rows, len(self.columns)), np.nan)
         self._n = 0
         self.rows_total = 0
+        self._views: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
 
     def row(self, t_s: float) -> np.ndarray:
         """Start a row at ``t_s``; returns the row view (pre-filled with NaN) to fill by
@@ -53,12 +58,24 @@ class RowBuffer:
         and ``rows`` (m, columns), NOT pre-filled (the writer sets every column), then
         ``commit(k)`` keeps the first k. Flushes first when the buffer is full and rows
         are wanted, exactly where ``row`` would, so the batches the sink gets are the
-        same as row by row. ``n`` = 0 flushes nothing and returns empty views."""
-        if n > 0 and self._n == self._flush_rows:
-            self.flush()
+        same as row by row. ``n`` = 0 flushes nothing and returns empty views.
+
+        The views of each (start, length) are made once and handed out again: the
+        buffer's arrays live as long as it does, and a tick's block starts at the same
+        few offsets every pass (two slices cost more than the look-up)."""
         i = self._n
-        m = min(n, self._flush_rows - i)
-        return self._t[i : i + m], self._rows[i : i + m]
+        if n > 0 and i == self._flush_rows:
+            self.flush()
+            i = 0
+        free = self._flush_rows - i
+        key = (i, n if n < free else free)
+        views = self._views.get(key)
+        if views is None:
+            m = key[1]
+            views = (self._t[i : i + m], self._rows[i : i + m])
+            if len(self._views) < _MAX_VIEWS:
+                self._views[key] = views
+        return views
 
     def commit(self, k: int) -> None:
         """Keep the first ``k`` rows of the last ``reserve`` (their ``t_s`` and columns

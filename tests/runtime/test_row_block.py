@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import server.runtime._buffer as buffer_module
 from server.runtime._buffer import RowBuffer
 
 
@@ -18,7 +19,12 @@ def _batches() -> tuple[RowBuffer, list[tuple[bytes, bytes]]]:
     return RowBuffer(["a", "b"], sink, flush_rows=7), got
 
 
-def test_blocks_give_the_batches_of_single_rows() -> None:
+@pytest.mark.parametrize("max_views", [4096, 3, 0])
+def test_blocks_give_the_batches_of_single_rows(
+    max_views: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # reserve hands out cached views again (0: none cached, 3: a few, then sliced)
+    monkeypatch.setattr(buffer_module, "_MAX_VIEWS", max_views)
     single, by_row = _batches()
     block, by_block = _batches()
     rng = np.random.default_rng(0)
