@@ -10,6 +10,7 @@ raises into the loop.
 from __future__ import annotations
 
 import math
+import operator
 from collections import deque
 from collections.abc import Callable
 from typing import Any
@@ -78,20 +79,24 @@ def _last_t(times: list[np.ndarray]) -> float:
     return max((float(t[-1]) for t in times if len(t)), default=math.nan)
 
 
-def _joined(
-    stream: str, parts: list[tuple[np.ndarray, np.ndarray]], t0_s: float, offset_s: float
-) -> SampleBatch:
-    """A stream's buffered ``(t_loop_s, rows)`` parts as one block: the loop times made
-    session times (``t - t0_s + offset_s``, elementwise: the same numbers as part by
-    part) and copies of the rows (a source may reuse its arrays)."""
-    if len(parts) == 1:
-        return stream, parts[0][0] - t0_s + offset_s, np.array(parts[0][1], dtype=np.float64)
-    t = np.concatenate([p[0] for p in parts])
-    return (
-        stream,
-        t - t0_s + offset_s,
-        np.concatenate([p[1] for p in parts], axis=0, dtype=np.float64),
-    )
+def _same_parts(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
+    """``a`` and ``b`` hold the very same arrays, in order (identity, not values)."""
+    return len(a) == len(b) and all(map(operator.is_, a, b))
+
+
+def _session_times(times: list[np.ndarray], t0_s: float, offset_s: float) -> np.ndarray:
+    """A stream's buffered loop times as one block of session times (``t - t0_s +
+    offset_s``, elementwise: the same numbers as part by part)."""
+    t = times[0] if len(times) == 1 else np.concatenate(times)
+    return t - t0_s + offset_s
+
+
+def _joined_rows(rows: list[np.ndarray]) -> np.ndarray:
+    """A stream's buffered row parts as one float64 block, a copy (a source may reuse
+    its arrays)."""
+    if len(rows) == 1:
+        return np.array(rows[0], dtype=np.float64)
+    return np.concatenate(rows, axis=0, dtype=np.float64)
 
 
 class LiveSession:
@@ -149,7 +154,8 @@ class LiveSession:
         self._held: list[SampleBatch] = []
         self.state_rows = RowBuffer(STATE_NAMES, self._sink("state"), flush_rows=256)
         self.cue_rows = RowBuffer([c.name for c in CUE_COLUMNS], self._sink("cue"), flush_rows=256)
-        self._chunks: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+        # per stream: its parts' loop times and rows, in two lists (joined per hand-off)
+        self._chunks: dict[str, tuple[list[np.ndarray], list[np.ndarray]]] = {}
         self._next_flush_s = -math.inf
         self.samples_written: dict[str, int] = {}
         self.last_tick_compute_s = 0.0  # previous tick's compute time (state column)
@@ -197,18 +203,20 @@ class LiveSession:
     def _buffer(self, stream: str, t_loop_s: np.ndarray, values: np.ndarray) -> None:
         parts = self._chunks.get(stream)
         if parts is None:
-            self._chunks[stream] = [(t_loop_s, values)]
+            self._chunks[stream] = ([t_loop_s], [values])
         else:
-            parts.append((t_loop_s, values))
+            parts[0].append(t_loop_s)
+            parts[1].append(values)
 
     def store_raw(self, t_loop_s: np.ndarray, samples: np.ndarray) -> None:
         """Raw EMG as delivered (buffered; handed to the writer every ``flush_s``). The
-        loop times are kept and made session times once per hand-off (``_joined``)."""
+        loop times are kept and made session times once per hand-off."""
         parts = self._chunks.get("emg")
         if parts is None:
-            self._chunks["emg"] = [(t_loop_s, samples)]
+            self._chunks["emg"] = ([t_loop_s], [samples])
         else:
-            parts.append((t_loop_s, samples))
+            parts[0].append(t_loop_s)
+            parts[1].append(samples)
 
     def store_features(
         self, t_loop_s: np.ndarray, rows_raw: np.ndarray, rows_norm: np.ndarray | None
@@ -237,11 +245,21 @@ class LiveSession:
         self._held.clear()
         if self._chunks:
             chunks, self._chunks = self._chunks, {}
-            for stream, parts in chunks.items():
+            t0_s, offset_s = self.clock_t0_s, self.t_offset_s
+            last: tuple[list[np.ndarray], np.ndarray] | None = None
+            for stream, (times, rows) in chunks.items():
                 try:
-                    batches.append(_joined(stream, parts, self.clock_t0_s, self.t_offset_s))
+                    # ``features`` rows share ``rms``' time arrays (store_features):
+                    # the same parts give the same session times, joined once (the
+                    # writer only reads the arrays it is handed)
+                    if last is not None and _same_parts(times, last[0]):
+                        t = last[1]
+                    else:
+                        t = _session_times(times, t0_s, offset_s)
+                    last = (times, t)
+                    batches.append((stream, t, _joined_rows(rows)))
                 except Exception as exc:  # parts that do not fit together: that stream's fault
-                    t_last = _last_t([p[0] - self.clock_t0_s + self.t_offset_s for p in parts])
+                    t_last = _last_t([p - t0_s + offset_s for p in times])
                     self.faults.record("storage", t_last, f"{stream}: {exc}")
         if batches:
             self.append_rows(batches)

@@ -67,3 +67,28 @@ def test_times_at_hand_off_equal_the_per_call_conversion(n_parts: int) -> None:
         assert t.tobytes() == np.concatenate([p[0] for p in parts]).tobytes()
         assert rows.tobytes() == np.concatenate([p[1] for p in parts]).tobytes()
         assert rows.dtype == np.float64
+
+
+@pytest.mark.parametrize("skip", [(), (0,), (3,), (0, 2, 5)])
+def test_features_missing_their_normalised_rows_get_their_own_times(
+    skip: tuple[int, ...],
+) -> None:
+    # Parts without normalised rows (no normaliser yet) leave ``features`` shorter
+    # than ``rms``: its times are then its own parts', not ``rms``' joined block.
+    t0_s, offset_s = 987.654321, 0.7
+    s, w = _session(t0_s, offset_s)
+    rng = np.random.default_rng(len(skip))
+    ref: dict[str, list[np.ndarray]] = {"rms": [], "features": []}
+    for k in range(6):
+        t_row = t0_s + np.array([0.04 * k + rng.uniform(0, 0.01)])
+        raw, norm = rng.uniform(0, 50, (1, 8)), rng.uniform(0, 1, (1, 8))
+        s.store_features(t_row, raw, None if k in skip else norm)
+        ref["rms"].append(t_row - t0_s + offset_s)
+        if k not in skip:
+            ref["features"].append(t_row - t0_s + offset_s)
+    s.flush_rows()
+    (batches,) = w.calls
+    got = {b[0]: b for b in batches}
+    for stream, parts in ref.items():
+        assert got[stream][1].tobytes() == np.concatenate(parts).tobytes()
+        assert got[stream][2].shape == (len(parts), 8)
