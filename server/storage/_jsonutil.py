@@ -20,17 +20,21 @@ def _default(obj: object) -> Any:
     raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
 
 
+# One encoder for every call: ``json.dumps`` with these options builds a JSONEncoder
+# per call (each stored event pays it); ``encode`` keeps no state between calls.
+_ENCODER = json.JSONEncoder(
+    sort_keys=True,
+    separators=(",", ":"),
+    ensure_ascii=False,
+    allow_nan=False,
+    default=_default,
+)
+
+
 def dumps(obj: object, *, field: str = "payload") -> str:
     """Canonical JSON text (sorted keys, no spaces, no NaN); ValueError names ``field``."""
     try:
-        return json.dumps(
-            obj,
-            sort_keys=True,
-            separators=(",", ":"),
-            ensure_ascii=False,
-            allow_nan=False,
-            default=_default,
-        )
+        return _ENCODER.encode(obj)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{field}: cannot be stored as JSON ({exc})") from None
 

@@ -122,14 +122,31 @@ INSERT_EVENT = insert_sql(
 
 def event_params(ev: Event, wall_utc: str) -> tuple[Any, ...]:
     kind = _text(ev.kind, "event kind")
+    t_s, block_index, trial_index, payload = ev.t_s, ev.block_index, ev.trial_index, ev.payload
+    # the checks' field names are formatted only for a value that needs checking (the
+    # common event has a float time, int or no indices: an f-string each was most of
+    # this function's cost)
+    if t_s is not None and (type(t_s) is not float or not math.isfinite(t_s)):
+        t_s = _finite(t_s, f"event {kind!r} t_s")
+    if block_index is not None and type(block_index) is not int:
+        block_index = _int(block_index, f"event {kind!r} block_index")
+    if trial_index is not None and type(trial_index) is not int:
+        trial_index = _int(trial_index, f"event {kind!r} trial_index")
     return (
-        _finite(ev.t_s, f"event {kind!r} t_s"),
+        t_s,
         wall_utc,
         kind,
-        _opt_int(ev.block_index, f"event {kind!r} block_index"),
-        _opt_int(ev.trial_index, f"event {kind!r} trial_index"),
-        _opt_json(ev.payload, f"event {kind!r} payload"),
+        block_index,
+        trial_index,
+        None if payload is None else _event_json(payload, kind),
     )
+
+
+def _event_json(payload: Any, kind: str) -> str:
+    try:
+        return dumps(payload)
+    except ValueError:  # again, to name the field (the same text fails the same way)
+        return dumps(payload, field=f"event {kind!r} payload")
 
 
 def prepare_event(ev: Event, wall_utc: str) -> Op:
