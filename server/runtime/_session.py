@@ -88,7 +88,8 @@ def _session_times(times: list[np.ndarray], t0_s: float, offset_s: float) -> np.
     """A stream's buffered loop times as one block of session times (``t - t0_s +
     offset_s``, elementwise: the same numbers as part by part)."""
     t = times[0] if len(times) == 1 else np.concatenate(times)
-    return t - t0_s + offset_s
+    out: np.ndarray = t - t0_s + offset_s
+    return out
 
 
 def _joined_rows(rows: list[np.ndarray]) -> np.ndarray:
