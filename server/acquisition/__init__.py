@@ -18,6 +18,8 @@ from ._source import (
     SourceStateError,
     default_channel_names,
 )
+from ._synth_kernel import N_C as TICK_EMG_N_C
+from ._synth_kernel import N_F as TICK_EMG_N_F
 from ._synth_kernel import tick_emg_into, tick_emg_out, tick_emg_pending, tick_emg_set_pending
 from ._synth_stream import TickEmgSynth
 from .keyboard import (
@@ -42,6 +44,8 @@ from .synthetic import (
 )
 
 __all__ = [
+    "TICK_EMG_N_C",
+    "TICK_EMG_N_F",
     "Clock",
     "ConnectionEvent",
     "ConnectionState",

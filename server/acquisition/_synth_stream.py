@@ -196,6 +196,13 @@ class TickEmgSynth:
         """For a caller that appends drives between compiled reads (``kernel_args``)."""
         self._C[C_NDRIVES] = n
 
+    def place_state(self, F: np.ndarray, C: np.ndarray) -> None:
+        """Keep the scalars F (N_F,) and counters C (N_C,) in the caller's arrays from now
+        on (views of a caller's packed arrays: fewer arguments per compiled call); their
+        values are copied in. Take :meth:`kernel_args` again after it."""
+        F[:], C[:] = self._F, self._C
+        self._F, self._C = F, C
+
     def kernel_args(
         self,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,

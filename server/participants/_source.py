@@ -40,7 +40,7 @@ from server.acquisition import (
 from . import _reach_kernel as rk
 from ._body import VirtualBody
 from ._cue_ticks import follow_cue
-from ._fused_read import FEATURES_NOT_RUN, read_features
+from ._fused_read import FEATURES_NOT_RUN, pack_read_state, read_features
 from ._individual import (
     STREAM_EMG,
     STREAM_FOLLOW,
@@ -190,6 +190,7 @@ class VirtualParticipantSource(EmgSource):
         # samples taken, next tick and noise row (the compiled reads own them); Python's
         # copies are brought up to date before Python steps (_sync_counters).
         self._in_kernel = False
+        self._FA, self._IA = pack_read_state(self)  # the fused read's packed arrays
         self._karr = self._body.kernel_arrays()
         # the motion-capture samples (t_s, fe_rad, urd_rad) not drained: a ring of the
         # latest mocap_capacity (cnt: first row, rows held, rows dropped)
@@ -255,11 +256,13 @@ class VirtualParticipantSource(EmgSource):
     def _kernel_args(self) -> None:
         """``participant_read``'s arrays, taken again whenever one of them is replaced."""
         p = self.policy
-        S, bring, P, Z = self._karr
+        (S, bring, P, Z), e = self._karr, self._emg.kernel_args()
         self._args = (
             self._V, p.SP, p.PS, p.PI, p.ring, p.zbuf, S, bring, P, Z, self._mocap.noise,
-            self._cnt, self._mring, self._drives, *self._emg.kernel_args(),
+            self._cnt, self._mring, self._drives, *e,
         )  # fmt: skip
+        self._fargs = (self._FA, self._IA, p.ring, p.zbuf, bring, Z, self._mocap.noise,
+                       self._mring, self._drives, *e[2:])  # fmt: skip
         self._fused_args: tuple[np.ndarray, ...] | None = None  # read_features' (again)
 
     def _enter_kernel(self) -> None:
@@ -328,10 +331,9 @@ class VirtualParticipantSource(EmgSource):
 
     def read_features(self, fast: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, int]:
         """``read()``'s samples ``(t (n,) [s], x (n, c))`` (trusted float64) and ``k``, what
-        the pipeline's ``live_step`` on ``fast`` (``LivePipeline.fast_args``, under its
-        lock) returned for them in the same compiled call (``_fused_read``): rows written
-        (>= 0), or < 0 (refused, nothing touched, or not run): then the caller processes
-        ``(t, x)``."""
+        the pipeline's ``live_step`` on ``fast`` (``LivePipeline.fast_args``, under its lock)
+        returned for them in the same compiled call (``_fused_read``): rows written (>= 0),
+        or < 0 (refused, nothing touched, or not run: the caller processes ``(t, x)``)."""
         if self._state is not _STREAMING or not fast:
             chunk = self.read()
             return chunk.t_s, chunk.samples, FEATURES_NOT_RUN
@@ -343,7 +345,7 @@ class VirtualParticipantSource(EmgSource):
             cursor = target = _NAN
         args = self._fused_args  # this read's and the pipeline's arrays, joined once
         if args is None or self._fused_fast is not fast:
-            args = self._fused_args = (*self._args, *fast)
+            args = self._fused_args = (*self._fargs, *fast)
             self._fused_fast = fast
         try:
             r, k = read_features(n_due, cursor, target, now_s, *args)
@@ -359,11 +361,9 @@ class VirtualParticipantSource(EmgSource):
         if n_due > self._k:
             self._k = n_due
         if r & 1:
-            V = self._V
-            self._measured = (float(V[V_MEAS_FE]), float(V[V_MEAS_URD]))
+            self._measured = (float(self._V[V_MEAS_FE]), float(self._V[V_MEAS_URD]))
         if r < 2:
-            e = self._empty_chunk
-            return e.t_s, e.samples, FEATURES_NOT_RUN
+            return self._empty_chunk.t_s, self._empty_chunk.samples, FEATURES_NOT_RUN
         t, x = self._emg.take(r >> 1)
         return t, x, k
 
