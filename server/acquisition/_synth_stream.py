@@ -196,12 +196,14 @@ class TickEmgSynth:
         """For a caller that appends drives between compiled reads (``kernel_args``)."""
         self._C[C_NDRIVES] = n
 
-    def place_state(self, F: np.ndarray, C: np.ndarray) -> None:
-        """Keep the scalars F (N_F,) and counters C (N_C,) in the caller's arrays from now
-        on (views of a caller's packed arrays: fewer arguments per compiled call); their
-        values are copied in. Take :meth:`kernel_args` again after it."""
-        F[:], C[:] = self._F, self._C
-        self._F, self._C = F, C
+    def place_state(self, F: np.ndarray, C: np.ndarray, mix: np.ndarray, mix2: np.ndarray,
+                    forms: np.ndarray) -> None:  # fmt: skip
+        """Keep the scalars F (N_F,), counters C (N_C,) and the mixing constants (shapes as
+        in :meth:`kernel_args`) in the caller's arrays from now on (views of a caller's
+        packed arrays: fewer arguments per compiled call); their values are copied in.
+        Take :meth:`kernel_args` again after it."""
+        F[:], C[:], mix[:], mix2[:], forms[:] = self._F, self._C, self._mix, self._mix2, self._forms
+        self._F, self._C, self._mix, self._mix2, self._forms = F, C, mix, mix2, forms
 
     def kernel_args(
         self,

@@ -140,11 +140,12 @@ class VirtualBody:
         self._zi = 0
 
     # --- for a caller that runs body_step in its own compiled loop (``_reach_kernel``) --
-    def place_state(self, S: np.ndarray, P: np.ndarray) -> None:
-        """Keep the state S (N_S,) and parameters P (N_P,) in the caller's arrays from now
-        on (views of a packed array, see ``_fused_read.pack_read_state``); values copied in."""
-        S[:], P[:] = self._S, self._P
-        self._S, self._P = S, P
+    def place_state(self, S: np.ndarray, P: np.ndarray, ring: np.ndarray) -> None:
+        """Keep the state S (N_S,), parameters P (N_P,) and delay line ``ring`` (nd, 4) in
+        the caller's arrays from now on (views of a packed array, see
+        ``_fused_read.pack_read_state``); their values are copied in."""
+        S[:], P[:], ring[:] = self._S, self._P, self._ring
+        self._S, self._P, self._ring = S, P, ring
 
     def kernel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(S (N_S,), delay line (nd, 4), P (N_P,), noise block (rows, 5)): the arrays that

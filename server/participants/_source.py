@@ -190,11 +190,11 @@ class VirtualParticipantSource(EmgSource):
         # samples taken, next tick and noise row (the compiled reads own them); Python's
         # copies are brought up to date before Python steps (_sync_counters).
         self._in_kernel = False
-        self._FA, self._IA = pack_read_state(self)  # the fused read's packed arrays
-        self._karr = self._body.kernel_arrays()
         # the motion-capture samples (t_s, fe_rad, urd_rad) not drained: a ring of the
         # latest mocap_capacity (cnt: first row, rows held, rows dropped)
         self._mring = np.zeros((self.mocap_capacity, 3))
+        self._FA, self._IA = pack_read_state(self)  # the fused read's packed arrays
+        self._karr = self._body.kernel_arrays()
         self._reached = False
         self._measured = None
         self._empty_chunk = EmgChunk.empty(self.n_channels)  # size 0: safe to share
@@ -261,8 +261,8 @@ class VirtualParticipantSource(EmgSource):
             self._V, p.SP, p.PS, p.PI, p.ring, p.zbuf, S, bring, P, Z, self._mocap.noise,
             self._cnt, self._mring, self._drives, *e,
         )  # fmt: skip
-        self._fargs = (self._FA, self._IA, p.ring, p.zbuf, bring, Z, self._mocap.noise,
-                       self._mring, self._drives, *e[2:])  # fmt: skip
+        self._fargs = (self._FA, self._IA, p.ring, p.zbuf, Z, self._mocap.noise,
+                       self._drives, *e[2:5], *e[8:])  # fmt: skip
         self._fused_args: tuple[np.ndarray, ...] | None = None  # read_features' (again)
 
     def _enter_kernel(self) -> None:
