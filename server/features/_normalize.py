@@ -79,23 +79,25 @@ class Normalizer(BaseModel):
     def apply(self, rows: np.ndarray) -> np.ndarray:
         """``rows`` (k, c) or (c,) divided by the maxima, clipped to [floor, 1]."""
         r = rows
-        if type(r) is not np.ndarray or r.dtype != _F64:  # else asarray returns r itself
+        if type(r) is not np.ndarray or r.dtype is not _F64:  # else asarray returns r itself
             r = np.asarray(rows, dtype=np.float64)
-        maxima = _maxima(self.max_per_channel)
+        mpc = self.max_per_channel
+        hit = _MAXIMA.get(id(mpc))  # _maxima's lookup, inline: this runs every few ticks
+        maxima = hit[1] if hit is not None and hit[0] is mpc else _maxima(mpc)
         shape = r.shape
+        if len(shape) == 2 and shape[1] == maxima.shape[0]:
+            # the live path (a row or two every 40 ms): one compiled pass, same numbers
+            out = np.empty(shape)
+            if normalise_into(r, maxima, self.floor, out):
+                return out
+            raise FeatureInputError("rows: contain non-finite values")
         if shape[-1] != maxima.shape[0]:
             raise FeatureInputError(
                 f"rows: expected {self.n_channels} channels, got shape {r.shape}"
             )
-        nd = len(shape)
-        if nd == 2 or nd == 1:
-            # the live path (a row or two every 40 ms): one compiled pass, same numbers
+        if len(shape) == 1:
             out = np.empty(shape)
-            if nd == 2:
-                ok = normalise_into(r, maxima, self.floor, out)
-            else:
-                ok = normalise_into(r.reshape(1, -1), maxima, self.floor, out.reshape(1, -1))
-            if not ok:
+            if not normalise_into(r.reshape(1, -1), maxima, self.floor, out.reshape(1, -1)):
                 raise FeatureInputError("rows: contain non-finite values")
             return out
         if not np.isfinite(r).all():
