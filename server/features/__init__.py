@@ -17,7 +17,7 @@ from ._bandpass import NYQUIST_FRACTION, BandpassDesign, design_bandpass
 from ._batch import features_batch
 from ._config import FeatureConfig
 from ._errors import BandClampWarning, FeatureInputError
-from ._kernel import LIVE_NOT_CLEAN, LIVE_TOO_LONG, live_step
+from ._kernel import LIVE_NOT_CLEAN, LIVE_TOO_LONG, live_step, live_views
 from ._live import LivePipeline
 from ._normalize import (
     DEFAULT_FLOOR,
@@ -66,5 +66,6 @@ __all__ = [
     "features_batch",
     "features_stream",
     "live_step",
+    "live_views",
     "select_channels",
 ]

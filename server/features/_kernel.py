@@ -188,3 +188,18 @@ def live_step(
     LI[LI_RING_N] = keep
     LI[LI_N_PENDING] += n
     return k
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def live_views(
+    LW: np.ndarray, LI: np.ndarray, zi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(LF, sos, work): ``live_step``'s float arguments as views of the one vector ``LW``
+    that holds them, in that order (``LivePipeline``: a compiled read that runs
+    ``live_step`` takes one array for three). Sizes from ``LI`` (its k_cap slots after
+    N_LI, the rows before the RMS rows at LI_ROWS0) and ``zi`` (ns, 2, c)."""
+    ns, c = zi.shape[0], zi.shape[2]
+    k_cap = LI.shape[0] - N_LI
+    n_lf = N_LF + c + k_cap
+    o = n_lf + 6 * ns
+    return LW[:n_lf], LW[n_lf:o].reshape((ns, 6)), LW[o:].reshape((LI[LI_ROWS0] + k_cap, c))

@@ -43,6 +43,7 @@ from ._kernel import (
     N_LF,
     N_LI,
     live_step,
+    live_views,
 )
 from ._quality import QualityReport, QualityState, check_quality
 from ._stream import _NO_SOS, FeatureState, features_stream
@@ -68,15 +69,20 @@ class LivePipeline:
         k_cap = (LIVE_CHUNK_MAX + fc.step_n - 1) // fc.step_n + 1
         rows0 = fc.window_n - 1 + LIVE_CHUNK_MAX
         # live_step's packed state (see _kernel): the named parts are views into it
-        self._LF = np.zeros(N_LF + c + k_cap)
+        sos = _NO_SOS if features.design is None else features.design.sos
+        # LF, the filter's sos and work in one vector LW (live_views' layout): a fused
+        # read takes one array argument for the three (numba unboxes each, every call)
+        self._LW = np.zeros(N_LF + c + k_cap + sos.size + (rows0 + k_cap) * c)
         self._LI = np.zeros(N_LI + k_cap, dtype=np.int64)
-        self._work = np.zeros((rows0 + k_cap, c))
         self._LI[LI_ROWS0] = rows0
+        self._LF, self._sos, self._work = live_views(
+            self._LW, self._LI, np.zeros((sos.shape[0], 2, c))
+        )
+        self._sos[:] = sos
         self._rows = self._work[rows0:]
         self._times = self._LF[N_LF + c :]
         self._last = self._LF[N_LF : N_LF + c]
         self._empty_rows = np.zeros((0, c))
-        self._sos = _NO_SOS if features.design is None else features.design.sos
         self._adopt_quality(quality)
         self._adopt_features(features)
         qc = quality.config
@@ -109,9 +115,9 @@ class LivePipeline:
         # own C-ordered copy, updated in place by the kernel (None: no sample yet)
         zi = np.zeros((0, 2, f.n_channels)) if f.design is None else f.zi
         self._zi = None if zi is None else np.array(zi, dtype=np.float64, order="C")
-        self._fast: tuple[np.ndarray, ...] = ()  # fast_args: (LF, LI, sos, zi, work)
+        self._fast: tuple[np.ndarray, ...] = ()  # fast_args: (LW, LI, zi)
         if self._zi is not None:
-            self._fast = (self._LF, self._LI, self._sos, self._zi, self._work)
+            self._fast = (self._LW, self._LI, self._zi)
         r = f.ring.shape[0]
         self._work[:r] = f.ring
         self._LI[LI_RING_N] = r
@@ -203,8 +209,9 @@ class LivePipeline:
 
     @property
     def fast_args(self) -> tuple[np.ndarray, ...]:
-        """``live_step``'s state arguments after ``t`` and ``x``: ``(LF, LI, sos, zi,
-        work)``, for a compiled read that runs it on its own new samples; empty while
+        """``live_step``'s state for a compiled read that runs it on its own new samples:
+        ``(LW, LI, zi)``, where ``live_views(LW, LI, zi)`` gives its LF, sos and work
+        (``live_step(t, x, LF, LI, sos, zi, work)``); empty while
         the fast path cannot apply (before the first sample). A chunk that ``live_step``
         refuses (< 0: nothing touched) goes to :meth:`process` as it is."""
         return self._fast

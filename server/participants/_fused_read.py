@@ -35,7 +35,7 @@ from numba import njit
 from server.acquisition import TICK_EMG_N_C as N_C
 from server.acquisition import TICK_EMG_N_F as N_F
 from server.acquisition import tick_emg_out
-from server.features import live_step
+from server.features import live_step, live_views
 
 from ._kernel import N_P, N_S
 from ._policy_kernel import N_PI, N_PS, N_SP
@@ -115,14 +115,14 @@ def read_features(
     n_due: int, cursor: float, target: float, emg_now_s: float, FA: np.ndarray,
     IA: np.ndarray, ring: np.ndarray, zbuf: np.ndarray, Z: np.ndarray, mnoise: np.ndarray,
     drives: np.ndarray, z: np.ndarray, sos: np.ndarray, zi: np.ndarray, tout: np.ndarray,
-    xout: np.ndarray, LF: np.ndarray, LI: np.ndarray, fsos: np.ndarray, fzi: np.ndarray,
-    work: np.ndarray,
+    xout: np.ndarray, LW: np.ndarray, LI: np.ndarray, fzi: np.ndarray,
 ) -> tuple[int, int]:  # fmt: skip
     """``participant_read``'s result r (its arguments; V, SP, PS, PI, S, bring, P, cnt,
     mring, F, C, mix, mix2, forms taken from ``FA`` and ``IA``, see ``pack_read_state``),
     and k: what ``live_step(t, x, LF, LI, fsos, fzi, work)`` returned for the r >> 1
     samples the read wrote (``tout``/``xout`` rows), or ``FEATURES_NOT_RUN`` (r < 2: no
-    samples, or a status for Python)."""
+    samples, or a status for Python); ``(LW, LI, fzi)`` is ``LivePipeline.fast_args``
+    (LF, fsos, work: ``live_views(LW, LI, fzi)``)."""
     V, SP, PS, S, P, F, bring, mring, mix, mix2, cnt, PI, C, forms = _views(FA, IA)
     r = participant_read(
         n_due, cursor, target, emg_now_s, V, SP, PS, PI, ring, zbuf, S, bring, P, Z,
@@ -132,5 +132,6 @@ def read_features(
         return r, FEATURES_NOT_RUN
     n = r >> 1
     o = tick_emg_out(C) - n
+    LF, fsos, work = live_views(LW, LI, fzi)
     k = live_step(tout[o : o + n], xout[o : o + n], LF, LI, fsos, fzi, work)
     return r, k
