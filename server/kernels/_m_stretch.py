@@ -13,10 +13,9 @@ call, ~0.15 µs each): ``work``, the mutable state, output, signals and delay li
 (``pack_constants``); inside, views of both are the arrays ``step_m`` takes, the same
 numbers, C-contiguous as they were.
 
-Numba's on-disk cache (``cache=True``) is keyed by this file only: after a change to
-what it compiles in (``step_m`` and ``_layout``, ``server.intent.stretch``, the field),
-delete ``server/kernels/__pycache__/_m_stretch.*.nb[ci]`` (``tests/kernels/
-test_m_stretch.py`` fails while the stretch and ``MController.step`` disagree).
+numba stamps a cached kernel with its own file only, but the cache lives in a folder
+named for the digest of every compiled package's sources (``server/__init__.py``), so
+a change to any kernel this one compiles in compiles it afresh.
 """
 
 from __future__ import annotations

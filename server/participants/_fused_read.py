@@ -20,9 +20,9 @@ counters cnt, the policy's PI, the EMG's C and forms) live in two packed vectors
 (``pack_read_state``: their owners keep views of them) that the kernel takes apart
 into the same views (``_views``): the same memory, the same numbers.
 
-Numba's on-disk cache is keyed by this file only: after a change to a kernel it
-compiles in (``participant_read``, ``live_step``, the EMG's), delete
-``server/participants/__pycache__/_fused_read.*.nb[ci]``.
+numba stamps a cached kernel with its own file only, but the cache lives in a folder
+named for the digest of every compiled package's sources (``server/__init__.py``), so
+a change to any kernel this one compiles in compiles it afresh.
 """
 
 from __future__ import annotations
