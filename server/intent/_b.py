@@ -22,6 +22,11 @@ from server.control import FilteredDerivative, PdGains, filtered_derivative_step
 from server.dynamics import JointCoefficients, gravity_torque_nm, plant_step_scalar
 
 from ._b_stretch import (
+    B_CV,
+    B_D,
+    B_DT,
+    B_K,
+    B_SIG,
     N_X,
     X_DQ_F,
     X_DQ_R,
@@ -32,7 +37,6 @@ from ._b_stretch import (
 from ._mlp import MlpWeights
 from ._mlp_one import MlpOne
 from ._signals import StepSignals, step_signals
-from .stretch import N_SIG
 
 
 @dataclass(frozen=True, slots=True)
@@ -204,14 +208,19 @@ class BController:
         self.model = model
         self.dt_s = model.dt_s
         self.state = b_initial_state(model, q0_rad)
-        self._sig = np.zeros(N_SIG)  # the last stretch step's signals (S_*: StepSignals')
-        self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
-        self._x_state: BState | None = None  # the state whose numbers ``_x`` holds
         # what b_step uses: the gains and the model's step
         self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad, model.dt_s)
-        # The joint's coefficients as a writeable copy: a read-only array misses the
-        # compiled call's fast argument check (~0.25 µs a call); the stretch only reads it.
-        self._cv = model.joint.vector.copy()
+        # The stretch's one array (layout B_*, writeable: a read-only array misses the
+        # compiled call's fast argument check): its numeric state x (q_r, dq_r, q_f,
+        # dq_f), the last step's signals (S_*: StepSignals'), the gains and step, and a
+        # copy of the joint's coefficients (the stretch only reads those).
+        cv = model.joint.vector
+        self._work = np.zeros(B_CV + cv.shape[0])
+        self._work[B_K], self._work[B_D], self._work[B_DT] = self._gains
+        self._work[B_CV:] = cv
+        self._x = self._work[:N_X]
+        self._sig = self._work[B_SIG:B_K]
+        self._x_state: BState | None = None  # the state whose numbers ``_x`` holds
         self._window = BWindow(model)  # b_on_features, prepared
 
     def reset(self, q0_rad: float = 0.0) -> None:
@@ -246,10 +255,8 @@ class BController:
                 st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
             )  # fmt: skip
             self._x_state = st
-        k_b, d_b, dt_s = self._gains
-        k, status = run_b_stretch(x, self._sig, k_b, d_b, dt_s, self._cv, n,
-                                  q_f_prev_rad, watch, field, rows, template, cols, t,
-                                  t_rows)  # fmt: skip
+        k, status = run_b_stretch(self._work, n, q_f_prev_rad, watch, field, rows,
+                                  template, cols, t, t_rows)  # fmt: skip
         if not k:
             return k, status, None
         # One tolist of the signals the stretch wrote in StepSignals' order (S_*): q_f,
@@ -259,6 +266,7 @@ class BController:
         q_f, dq_f = v[2], v[3]
         # x's q_f and dq_f are these (the kernel steps x): the new state's numbers
         self.state = self._x_state = with_plant(st, q_f, dq_f)
+        k_b, d_b, _ = self._gains
         signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
             st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, 0.0, v[5], v[6], k_b, d_b,
         )  # fmt: skip

@@ -6,6 +6,11 @@ step, the same ``register_jitable`` functions in the same order, so the same num
 (``tests/intent/test_b_stretch.py`` compares them bit for bit). See
 ``server.intent.stretch`` for ``watch``, ``cols`` and the returned ``(k, status)``.
 
+The call takes B's state, signals, gains and joint coefficients packed in one array
+``work`` (layout B_*: numba unboxes each array argument on every call, ~0.15 µs each,
+as M's ``server.kernels._m_stretch``); the gains and coefficients are float64 as the
+scalar arguments were, so the same numbers.
+
 Numba's on-disk cache (``cache=True``) is keyed by this file only: after a change to
 what it compiles in (``server.intent.stretch``, the PD law, the plant, gravity), delete
 ``server/intent/__pycache__/_b_stretch.*.nb[ci]`` (``tests/intent/test_b_stretch.py``
@@ -24,6 +29,7 @@ from server.dynamics import gravity_torque_nm, plant_step_scalar
 from .stretch import (
     BAIL,
     DONE,
+    N_SIG,
     N_SIG_NO_ACTIVATIONS,
     S_D,
     S_DQ_F,
@@ -51,19 +57,31 @@ X_Q_F = 2
 X_DQ_F = 3
 N_X = 4
 
+# work: x (N_X), the last step's signals (N_SIG), K [N·m/rad], D [N·m·s/rad], dt [s],
+# then the joint's coefficient vector
+B_SIG = N_X
+B_K = B_SIG + N_SIG
+B_D = B_K + 1
+B_DT = B_D + 1
+B_CV = B_DT + 1
+
 
 @njit(cache=True, nogil=True)
-def run_b_stretch(x, sig, k_nm_rad, d_nm_s_rad, dt_s, cv, n, q_f_prev, watch, field, rows,
-                  template, cols, t, t_rows):  # fmt: skip
-    """Up to ``n`` steps of ``x`` (N_X,) in place under the gains (K [N·m/rad], D
-    [N·m·s/rad]), ``dt_s`` [s] and the joint's coefficient vector ``cv``; ``sig``
-    (>= N_SIG_NO_ACTIVATIONS,): the last step's signals in ``StepSignals``' order (layout
-    S_*; q_r .. d), so the caller builds them from one ``tolist``. ``t`` (>= n,): the
-    steps' session times [s]. Rows into ``rows``, their times into ``t_rows``. Returns
-    (k, status).
+def run_b_stretch(work, n, q_f_prev, watch, field, rows, template, cols, t, t_rows):
+    """Up to ``n`` steps of ``x`` (``work[:N_X]``) in place under the gains, step and
+    joint coefficients in ``work`` (layout B_*); ``work[B_SIG:B_K]``: the last step's
+    signals in ``StepSignals``' order (layout S_*; q_r .. d, no activations), so the
+    caller builds them from one ``tolist``. ``t`` (>= n,): the steps' session times [s].
+    Rows into ``rows``, their times into ``t_rows``. Returns (k, status).
 
     The per-step path runs B in Python, where ``math.sin`` of an infinite angle raises
     (a controller fault there): a non-finite state is left to it (BAIL)."""
+    x = work[:N_X]
+    sig = work[B_SIG:B_K]
+    k_nm_rad = work[B_K]
+    d_nm_s_rad = work[B_D]
+    dt_s = work[B_DT]
+    cv = work[B_CV:]
     task = watch[W_TASK] != 0.0
     paused_s = watch[W_PAUSED_S]
     prev_tt = watch[W_T_LAST]
