@@ -43,7 +43,7 @@ from server.intent.stretch import (
 from server.runtime._intent import StepSignalsLike
 from server.runtime._trial_rows import signal_columns, state_row_template
 from server.runtime._trial_tick import reference_ms, store_row, task_ms
-from server.task import QuietPlan, quiet_advance, quiet_rules
+from server.task import QuietPlan, quiet_rules
 
 if TYPE_CHECKING:
     from server.runtime._act_trials import Trials
@@ -83,7 +83,8 @@ class StretchController(Protocol):
 class StretchPlan:
     """What the stretches of a segment keep from one to the next: the ``watch`` vector,
     the task state it was planned for (``state``, compared by identity: a new state is
-    a new phase, or only the clock moved where this module moved it), whether that
+    the task's step, start or abort; the quiet steps' clock waits in ``quiet_t_s``,
+    ``ReachingTask``'s, and leaves the state as it is), whether that
     state can be quiet, the row template and the columns a stretch writes."""
 
     __slots__ = ("cols", "quiet", "state", "template", "template_cols", "watch")
@@ -112,11 +113,12 @@ def stretch_steps(
     field = fv if fv is not None else _NO_FIELD
     i_flex, i_ext, i_compute = plan.template_cols
     paused_s = 0.0
+    task = tr.task
     while i < n:
         if tr.paused:
             _held_rows(tr, s, step_t_s[i:])
             return
-        st = tr.task.state
+        st = task.state  # (its clock may lag: task.quiet_t_s, the quiet steps' time)
         if st is not plan.state:  # the task moved: plan its new phase
             _plan(tr, s, st)
         if run_task:
@@ -126,7 +128,8 @@ def stretch_steps(
                 continue
             paused_s = tr.task_clock.total_s  # task_clock.task_t, step by step
             w[W_PAUSED_S] = paused_s
-            w[W_T_LAST] = st.t_last_s
+            t_quiet = task.quiet_t_s
+            w[W_T_LAST] = st.t_last_s if t_quiet is None else t_quiet
         w[W_TASK] = run_task
         rest = step_t_s[i:] if i else step_t_s
         t_blk, rows = buf.reserve(n - i)  # never empty: a full buffer flushes first
@@ -143,7 +146,8 @@ def stretch_steps(
             tr.sig = sig
             tr.tau_ext_nm = float(sig.tau_ext_nm)
         if run_task and quiet:  # t - 0.0 is t, to the bit (task_t's subtraction)
-            tr.task.state = plan.state = quiet_advance(st, float(rest[quiet - 1]) - paused_s)
+            # quiet_advance(st, that time), deferred to the task's next use of its clock
+            task.quiet_t_s = float(rest[quiet - 1]) - paused_s
         if status == STOP:  # the task's part of the stretch's last step
             t = float(rest[k - 1])
             run_task = task_ms(tr, s, t, tr.tau_ext_nm, run_task)

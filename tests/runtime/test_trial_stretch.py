@@ -200,6 +200,7 @@ def _run(
     state = getattr(ctrl, "state", None)
     final = state.tobytes() if isinstance(state, np.ndarray) else repr(state)
     log = [*s.writer.log, *published, ("results", repr(tr.results)), ("final", final)]  # type: ignore[attr-defined]
+    log.append(("task", repr(tr.task.settled())))  # the task's state, its clock included
     return log, stretched, n0
 
 
