@@ -223,6 +223,24 @@ class BController:
         self._x_state: BState | None = None  # the state whose numbers ``_x`` holds
         self._window = BWindow(model)  # b_on_features, prepared
 
+    @property
+    def state(self) -> BState:
+        """The controller's state. After a stretch its plant part (q_f, dq_f) is in
+        ``_x`` until read: ``with_plant`` of x's floats, the state ``run_stretch`` made
+        each engine tick before (the same floats: the kernel writes q_f and dq_f to x
+        and to the signals alike)."""
+        if self._plant_in_x:
+            x = self._x
+            q_f, dq_f = float(x[X_Q_F]), float(x[X_DQ_F])
+            self._state = self._x_state = with_plant(self._state, q_f, dq_f)
+            self._plant_in_x = False
+        return self._state
+
+    @state.setter
+    def state(self, st: BState) -> None:
+        self._state = st
+        self._plant_in_x = False
+
     def reset(self, q0_rad: float = 0.0) -> None:
         self.state = b_initial_state(self.model, q0_rad)
 
@@ -249,8 +267,9 @@ class BController:
         ``rows`` and their times (the steps' ``t``) into ``t_rows`` (see
         ``server.intent.stretch``): the same steps as ``n`` calls of
         ``step``. Returns (k steps, status, the last step's signals or None)."""
-        st, x = self.state, self._x
-        if st is not self._x_state:  # else ``x`` holds st's numbers (the last stretch's)
+        st, x = self._state, self._x
+        # else ``x`` holds st's numbers, or is ahead of it by the last stretch's plant
+        if not self._plant_in_x and st is not self._x_state:
             x[X_Q_R], x[X_DQ_R], x[X_Q_F], x[X_DQ_F] = (
                 st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
             )  # fmt: skip
@@ -264,8 +283,9 @@ class BController:
         # objects ``b_step`` passes on (tests/intent/test_b_stretch.py: equal signals).
         v = self._sig.tolist()
         q_f, dq_f = v[2], v[3]
-        # x's q_f and dq_f are these (the kernel steps x): the new state's numbers
-        self.state = self._x_state = with_plant(st, q_f, dq_f)
+        # x's q_f and dq_f are these (the kernel steps x): the new state is
+        # with_plant(st, q_f, dq_f), made when ``state`` is read (once per feature window)
+        self._plant_in_x = True
         k_b, d_b, _ = self._gains
         signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
             st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, 0.0, v[5], v[6], k_b, d_b,
