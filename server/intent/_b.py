@@ -22,6 +22,11 @@ from server.control import FilteredDerivative, PdGains, filtered_derivative_step
 from server.dynamics import JointCoefficients, gravity_torque_nm, plant_step_scalar
 
 from ._b_stretch import (
+    B_CV,
+    B_D,
+    B_DT,
+    B_K,
+    B_SIG,
     N_X,
     X_DQ_F,
     X_DQ_R,
@@ -32,7 +37,6 @@ from ._b_stretch import (
 from ._mlp import MlpWeights
 from ._mlp_one import MlpOne
 from ._signals import StepSignals, step_signals
-from .stretch import N_SIG
 
 
 @dataclass(frozen=True, slots=True)
@@ -204,15 +208,38 @@ class BController:
         self.model = model
         self.dt_s = model.dt_s
         self.state = b_initial_state(model, q0_rad)
-        self._sig = np.zeros(N_SIG)  # the last stretch step's signals (S_*: StepSignals')
-        self._x = np.zeros(N_X)  # the stretch's numeric state (q_r, dq_r, q_f, dq_f)
-        self._x_state: BState | None = None  # the state whose numbers ``_x`` holds
         # what b_step uses: the gains and the model's step
         self._gains = (model.gains.k_b_nm_rad, model.d_b_nm_s_rad, model.dt_s)
-        # The joint's coefficients as a writeable copy: a read-only array misses the
-        # compiled call's fast argument check (~0.25 µs a call); the stretch only reads it.
-        self._cv = model.joint.vector.copy()
+        # The stretch's one array (layout B_*, writeable: a read-only array misses the
+        # compiled call's fast argument check): its numeric state x (q_r, dq_r, q_f,
+        # dq_f), the last step's signals (S_*: StepSignals'), the gains and step, and a
+        # copy of the joint's coefficients (the stretch only reads those).
+        cv = model.joint.vector
+        self._work = np.zeros(B_CV + cv.shape[0])
+        self._work[B_K], self._work[B_D], self._work[B_DT] = self._gains
+        self._work[B_CV:] = cv
+        self._x = self._work[:N_X]
+        self._sig = self._work[B_SIG:B_K]
+        self._x_state: BState | None = None  # the state whose numbers ``_x`` holds
         self._window = BWindow(model)  # b_on_features, prepared
+
+    @property
+    def state(self) -> BState:
+        """The controller's state. After a stretch its plant part (q_f, dq_f) is in
+        ``_x`` until read: ``with_plant`` of x's floats, the state ``run_stretch`` made
+        each engine tick before (the same floats: the kernel writes q_f and dq_f to x
+        and to the signals alike)."""
+        if self._plant_in_x:
+            x = self._x
+            q_f, dq_f = float(x[X_Q_F]), float(x[X_DQ_F])
+            self._state = self._x_state = with_plant(self._state, q_f, dq_f)
+            self._plant_in_x = False
+        return self._state
+
+    @state.setter
+    def state(self, st: BState) -> None:
+        self._state = st
+        self._plant_in_x = False
 
     def reset(self, q0_rad: float = 0.0) -> None:
         self.state = b_initial_state(self.model, q0_rad)
@@ -240,16 +267,15 @@ class BController:
         ``rows`` and their times (the steps' ``t``) into ``t_rows`` (see
         ``server.intent.stretch``): the same steps as ``n`` calls of
         ``step``. Returns (k steps, status, the last step's signals or None)."""
-        st, x = self.state, self._x
-        if st is not self._x_state:  # else ``x`` holds st's numbers (the last stretch's)
+        st, x = self._state, self._x
+        # else ``x`` holds st's numbers, or is ahead of it by the last stretch's plant
+        if not self._plant_in_x and st is not self._x_state:
             x[X_Q_R], x[X_DQ_R], x[X_Q_F], x[X_DQ_F] = (
                 st.q_r_rad, st.dq_r_rad_s, st.q_f_rad, st.dq_f_rad_s
             )  # fmt: skip
             self._x_state = st
-        k_b, d_b, dt_s = self._gains
-        k, status = run_b_stretch(x, self._sig, k_b, d_b, dt_s, self._cv, n,
-                                  q_f_prev_rad, watch, field, rows, template, cols, t,
-                                  t_rows)  # fmt: skip
+        k, status = run_b_stretch(self._work, n, q_f_prev_rad, watch, field, rows,
+                                  template, cols, t, t_rows)  # fmt: skip
         if not k:
             return k, status, None
         # One tolist of the signals the stretch wrote in StepSignals' order (S_*): q_f,
@@ -257,8 +283,10 @@ class BController:
         # objects ``b_step`` passes on (tests/intent/test_b_stretch.py: equal signals).
         v = self._sig.tolist()
         q_f, dq_f = v[2], v[3]
-        # x's q_f and dq_f are these (the kernel steps x): the new state's numbers
-        self.state = self._x_state = with_plant(st, q_f, dq_f)
+        # x's q_f and dq_f are these (the kernel steps x): the new state is
+        # with_plant(st, q_f, dq_f), made when ``state`` is read (once per feature window)
+        self._plant_in_x = True
+        k_b, d_b, _ = self._gains
         signals = step_signals(  # StepSignals' fields in order (q_r .. d), no activations
             st.q_r_rad, st.dq_r_rad_s, q_f, dq_f, 0.0, v[5], v[6], k_b, d_b,
         )  # fmt: skip
