@@ -135,6 +135,24 @@ class FakeEngine:
         return CommandResult(ok=True, message="questionnaire recorded")
 
 
+class GatedEngine(FakeEngine):
+    """``handle`` of a ``gated_type`` command waits for ``gate`` (in the server's thread
+    pool) and sets ``entered`` first: a command held mid-handle while a test cuts its
+    socket (tests/api/test_ws_resend.py, tests/web/test_resend.py)."""
+
+    def __init__(self, root: DataRoot, gated_type: str) -> None:
+        super().__init__(root)
+        self.gated_type = gated_type
+        self.gate = threading.Event()
+        self.entered = threading.Event()
+
+    def handle(self, command: Command, role: Role | str) -> CommandResult:
+        if command.type == self.gated_type:
+            self.entered.set()
+            assert self.gate.wait(120.0), "the test never opened the gate"
+        return super().handle(command, role)
+
+
 def msg(fields: dict[str, object]) -> StaffMessage:
     """A typed payload whose wire form is ``fields`` (plus ``session_id``)."""
     sid = fields.get("session_id")

@@ -13,7 +13,6 @@ from __future__ import annotations
 import asyncio
 import json
 import re
-import threading
 from typing import Any
 
 import httpx
@@ -21,26 +20,10 @@ import pytest
 import websockets
 
 from server.api import create_app
-from server.runtime.commands import CommandResult, Role
 
-from ._support import PASSWORD, FakeEngine, make_settings, serve, wait_until
+from ._support import PASSWORD, FakeEngine, GatedEngine, make_settings, serve, wait_until
 
 pytestmark = pytest.mark.timeout(60)
-
-
-class GatedEngine(FakeEngine):
-    """``handle`` of a ``signal_check`` waits for ``gate`` (in the server's thread pool)."""
-
-    def __init__(self, root: Any) -> None:
-        super().__init__(root)
-        self.gate = threading.Event()
-        self.entered = threading.Event()
-
-    def handle(self, command: Any, role: Role | str) -> CommandResult:
-        if command.type == "signal_check":
-            self.entered.set()
-            assert self.gate.wait(30.0), "the test never opened the gate"
-        return super().handle(command, role)
 
 
 @pytest.fixture
@@ -48,7 +31,7 @@ def live(tmp_path):
     holder: dict[str, Any] = {}
 
     def factory(settings, root, hub, scene) -> GatedEngine:
-        engine = holder["engine"] = GatedEngine(root)
+        engine = holder["engine"] = GatedEngine(root, "signal_check")
         return engine
 
     app = create_app(make_settings(tmp_path, allowed_hosts=("127.0.0.1",)), engine_factory=factory)

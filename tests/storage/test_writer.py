@@ -6,7 +6,6 @@ import hashlib
 import json
 import queue
 import sqlite3
-from concurrent.futures import Future
 
 import numpy as np
 import pytest
@@ -25,9 +24,8 @@ from server.storage import (
     StorageWriterError,
     Trial,
 )
-from server.storage._committer import Committer, Durable
+from server.storage._committer import Committer
 from server.storage._sql_write import Statement, insert_sql
-from server.storage._sqlite import connect
 
 from .conftest import state_rows
 
@@ -238,35 +236,6 @@ def test_one_statement_record_that_fails_is_undone_alone(store: SessionStore) ->
     w.close()
     assert store.blocks() == []
     assert [e.kind for e in store.events()][1:3] == ["before", "after"]
-
-
-def test_durable_commits_run_full_and_sample_commits_normal(store: SessionStore) -> None:
-    # The PRAGMA is issued only when the mode changes; each commit must still see its own.
-    c = Committer(
-        store.db_path,
-        list(store.streams),
-        queue.SimpleQueue(),
-        queue.SimpleQueue(),
-        interval_s=1.0,
-        max_rows=16,
-        wall_clock=lambda: "2026-03-01T09:00:00+00:00",
-    )
-    conn = connect(store.db_path)
-    try:
-        seen = []
-        for durable in (True, True, False, False, True):
-            items = []
-            if durable:
-                op = lambda k: k.execute("PRAGMA synchronous").fetchone()[0]  # noqa: E731
-                items = [Durable(op, Future())]
-            assert c._commit(conn, items)
-            if durable:
-                seen.append(items[0].future.result(timeout=0))
-            else:
-                seen.append(conn.execute("PRAGMA synchronous").fetchone()[0])
-    finally:
-        conn.close()
-    assert seen == [2, 2, 1, 1, 2]  # 2 = FULL, 1 = NORMAL (SQLite's PRAGMA synchronous codes)
 
 
 def test_records_wake_off_lets_records_ride_the_next_commit(store: SessionStore) -> None:

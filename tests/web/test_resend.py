@@ -10,33 +10,16 @@ copy, and the page must show that answer (not "connection closed").
 
 from __future__ import annotations
 
-import threading
 from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
 from server.api import create_app
-from server.runtime.commands import CommandResult, Role
-from tests.api._support import PASSWORD, FakeEngine, make_settings, serve, wait_until
+from tests.api._support import PASSWORD, GatedEngine, make_settings, serve, wait_until
 from tests.web.test_session import WIDE, _context, _login
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
-
-
-class GatedEngine(FakeEngine):
-    """``create_session`` waits for ``gate`` inside ``handle``."""
-
-    def __init__(self, root: Any) -> None:
-        super().__init__(root)
-        self.gate = threading.Event()
-        self.entered = threading.Event()
-
-    def handle(self, command: Any, role: Role | str) -> CommandResult:
-        if command.type == "create_session":
-            self.entered.set()
-            assert self.gate.wait(120.0), "the test never opened the gate"
-        return super().handle(command, role)
 
 
 @pytest.fixture
@@ -44,7 +27,7 @@ def gated(tmp_path) -> Iterator[tuple[str, Any, GatedEngine]]:
     holder: dict[str, GatedEngine] = {}
 
     def factory(settings, root, hub, scene) -> GatedEngine:
-        holder["engine"] = GatedEngine(root)
+        holder["engine"] = GatedEngine(root, "create_session")
         return holder["engine"]
 
     app = create_app(make_settings(tmp_path, allowed_hosts=("127.0.0.1",)), engine_factory=factory)
