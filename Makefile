@@ -80,4 +80,4 @@ bench: $(STAMP)
 	$(BIN)/impedance-lab bench all
 
 clean:
-	rm -rf $(VENV) $(MIN_VENV) .pytest_cache
+	rm -rf $(VENV) $(MIN_VENV) .pytest_cache node_modules

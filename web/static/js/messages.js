@@ -39,6 +39,8 @@
  * @property {number | null} [tau_ext_nm]
  * @property {number[]} [activations]
  * @property {(number | null)[]} [emg_rms]  per channel (null: not finite)
+ * @property {number | null} [emg_t_s]  session time of the newest EMG sample [s]
+ * @property {number | null} [arrival_t_s]  loop time of the read that delivered it [s]
  * @property {string | null} [source_state]
  * @property {boolean} [source_stalled]
  * @property {boolean} [target_visible]
