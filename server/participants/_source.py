@@ -39,7 +39,7 @@ from server.acquisition import (
 
 from . import _reach_kernel as rk
 from ._body import VirtualBody
-from ._cue_ticks import follow_cue
+from ._cue_ticks import CueTicks
 from ._fused_read import FEATURES_NOT_RUN, pack_read_state, read_features
 from ._individual import (
     STREAM_EMG,
@@ -55,7 +55,7 @@ from ._live_follow import CueFollower
 from ._mocap import VirtualMocap
 from ._policy_compiled import CompiledPolicy
 from ._reach_kernel import V_MEAS_FE, V_MEAS_URD, participant_read
-from ._read_status import resolve
+from ._read_status import ReadStatus
 from ._screen import ScreenFn, ScreenView, as_view
 from ._strategy import KEEPS_LOW, ReachingStrategy
 
@@ -68,7 +68,7 @@ _NAN = math.nan
 _STREAMING = ConnectionState.STREAMING
 
 
-class VirtualParticipantSource(EmgSource):
+class VirtualParticipantSource(EmgSource, CueTicks, ReadStatus):
     """A seeded virtual participant behind the :class:`EmgSource` interface."""
 
     def __init__(
@@ -312,7 +312,7 @@ class VirtualParticipantSource(EmgSource):
         try:
             r = participant_read(n_due, cursor, target, emg_now_s, *self._args)
             if r < 0:  # Python's part first: a refill, a larger buffer, the warm-up
-                out = resolve(self, r, now_s, n_due, cursor, target, emg_now_s)
+                out = self._resolve(r, now_s, n_due, cursor, target, emg_now_s)
                 if type(out) is not int:  # the EMG's numpy path
                     return EmgChunk.trusted(*out) if out[0].shape[0] else self._empty_chunk
                 r = out
@@ -350,7 +350,7 @@ class VirtualParticipantSource(EmgSource):
         try:
             r, k = read_features(n_due, cursor, target, now_s, *args)
             if r < 0:  # as in _run; the samples then go through the pipeline's process
-                out = resolve(self, r, now_s, n_due, cursor, target, now_s)
+                out = self._resolve(r, now_s, n_due, cursor, target, now_s)
                 if type(out) is not int:
                     return out[0], out[1], FEATURES_NOT_RUN
                 r, k = out, FEATURES_NOT_RUN
@@ -379,7 +379,7 @@ class VirtualParticipantSource(EmgSource):
         else:
             cur, tgt, cue, instruction = as_view(v)
         if cue is not None:
-            follow_cue(self, n_due, cue, instruction)
+            self._follow_cue(n_due, cue, instruction)
         else:
             if self._following:
                 self.policy.reset(self._t0 + self._k * self.dt_s, self._q_int)
