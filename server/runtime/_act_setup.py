@@ -214,10 +214,9 @@ class Calibration(Activity):
                 self._progress(t, s)
 
     def _restart(self, t_s: float, session: LiveSession, reason: str) -> None:
-        """Hold the rest while ``reason`` lasts; a contraction under way is discarded."""
-        if self.contracting:
-            self._abort_contraction(t_s, session, {"reason": reason})
-            self._progress(t_s, session)
+        """Discard the contraction under way for ``reason``; a rest starts at ``t_s``."""
+        self._abort_contraction(t_s, session, {"reason": reason})
+        self._progress(t_s, session)
         self._t_phase = t_s
 
     def _abort_contraction(self, t_s: float, session: LiveSession, detail: dict[str, Any]) -> None:
